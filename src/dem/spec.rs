@@ -1,0 +1,519 @@
+//! The job spec: what a user asks claydem to compute, as JSON.
+//!
+//! Field names carry their units (`stress_kpa`, `length_nm`, ...). Every field has the default of
+//! `physics.md`, so `{}` is a valid spec. Unknown fields are rejected. [`JobSpec::parse`] and
+//! [`JobSpec::validate`] report errors with a JSON pointer to the offending field.
+
+use serde::{Deserialize, Serialize};
+
+/// A spec error: the JSON pointer of the field (e.g. `/mixture/montmorillonite_fraction`) and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize)]
+#[error("{field}: {message}")]
+pub struct SpecError {
+    /// JSON pointer to the offending field ("" for the document itself).
+    pub field: String,
+    /// Human-readable reason.
+    pub message: String,
+}
+
+impl SpecError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Which model computes the curve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Model {
+    /// The one-dimensional parallel-stack theory of physics.md §7 (instant).
+    Theory,
+    /// The discrete element simulation of the oedometer test.
+    #[default]
+    Dem,
+}
+
+/// Electrical boundary condition on the plate surfaces (physics.md §4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundaryCondition {
+    #[default]
+    ConstantPotential,
+    ConstantCharge,
+}
+
+/// Initial arrangement of the plates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Fabric {
+    /// Loose, non-overlapping random placement and orientation.
+    #[default]
+    Random,
+    /// A face-to-face stack (validation against the theory curve).
+    Parallel,
+}
+
+/// Lateral boundary of the oedometer cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum LateralBoundary {
+    #[default]
+    Periodic,
+    Walls,
+}
+
+/// Quasi-static relaxation scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// FIRE (Bitzek et al. 2006) on top of local damping.
+    #[default]
+    Fire,
+    /// Plain Cundall local non-viscous damping.
+    Cundall,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mixture {
+    /// Dry-mass fraction of montmorillonite, 0..=1 (the rest is kaolinite).
+    pub montmorillonite_fraction: f64,
+}
+
+impl Default for Mixture {
+    fn default() -> Self {
+        Self {
+            montmorillonite_fraction: 0.5,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FluidSpec {
+    /// Concentration of each ion species, mol/L.
+    pub concentration_mol_per_l: f64,
+    /// Ion valence of the symmetric v:v electrolyte.
+    pub valence: u32,
+    pub temperature_k: f64,
+    pub relative_permittivity: f64,
+    pub boundary_condition: BoundaryCondition,
+}
+
+impl Default for FluidSpec {
+    fn default() -> Self {
+        Self {
+            concentration_mol_per_l: 1e-3,
+            valence: 1,
+            temperature_k: 298.15,
+            relative_permittivity: 78.5,
+            boundary_condition: BoundaryCondition::ConstantPotential,
+        }
+    }
+}
+
+/// Optional per-mineral overrides; `None` takes the mineral's default of physics.md §3.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MineralSpec {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub specific_surface_m2_per_g: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cec_meq_per_100g: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub specific_gravity: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub length_nm: Option<f64>,
+    /// Thickness of one layer; default from paper Eq. 5, t = 2000/(S·Gs) nm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thickness_nm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hamaker_j: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flexible: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub segments: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layers_per_particle: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub youngs_modulus_gpa: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MineralsSpec {
+    pub montmorillonite: MineralSpec,
+    pub kaolinite: MineralSpec,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SampleSpec {
+    /// Total number of plates (all minerals).
+    pub particles: u32,
+    pub seed: u64,
+    pub fabric: Fabric,
+    pub lateral_boundary: LateralBoundary,
+    /// Void ratio of the loose generated sample before the first stage (random fabric).
+    pub initial_void_ratio: f64,
+}
+
+impl Default for SampleSpec {
+    fn default() -> Self {
+        Self {
+            particles: 200,
+            seed: 1,
+            fabric: Fabric::Random,
+            lateral_boundary: LateralBoundary::Periodic,
+            initial_void_ratio: 8.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoadingSpec {
+    /// Loading stages, strictly increasing, kPa.
+    pub stages_kpa: Vec<f64>,
+    /// Unloading stages after the last loading stage, strictly decreasing, kPa.
+    pub unloading_kpa: Vec<f64>,
+}
+
+impl Default for LoadingSpec {
+    fn default() -> Self {
+        Self {
+            stages_kpa: vec![10.0, 20.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0],
+            unloading_kpa: vec![800.0, 400.0, 200.0, 100.0, 50.0],
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSpec {
+    pub scheme: Scheme,
+    /// Local damping coefficient α (Cundall).
+    pub damping: f64,
+    /// Equilibrium tolerance on the unbalanced-force ratio (physics.md §6).
+    pub tolerance: f64,
+    /// Step budget per stage; a stage that hits it is reported as not converged.
+    pub max_steps_per_stage: u64,
+    /// Safety factor on the critical time step.
+    pub time_step_factor: f64,
+    /// Strips per plate face; `None` uses the rule of physics.md §5 (≤ min(0.25/K, L/20)).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub strips_per_face: Option<u32>,
+    /// Coulomb friction coefficient μ of mechanical contact.
+    pub friction_coefficient: f64,
+    /// Largest admissible overlap as a fraction of the thinner plate (sets k_n).
+    pub max_overlap_ratio: f64,
+    /// Worker threads for force evaluation; `None` uses the ambient rayon pool.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub threads: Option<u32>,
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        Self {
+            scheme: Scheme::Fire,
+            damping: 0.7,
+            tolerance: 1e-4,
+            max_steps_per_stage: 200_000,
+            time_step_factor: 0.2,
+            strips_per_face: None,
+            friction_coefficient: 0.3,
+            max_overlap_ratio: 0.02,
+            threads: None,
+        }
+    }
+}
+
+/// A whole job spec. `{}` is valid: every field defaults to physics.md.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JobSpec {
+    pub name: String,
+    pub mixture: Mixture,
+    pub fluid: FluidSpec,
+    pub minerals: MineralsSpec,
+    pub van_der_waals: bool,
+    pub sample: SampleSpec,
+    pub loading: LoadingSpec,
+    pub model: Model,
+    pub solver: SolverSpec,
+}
+
+impl Default for JobSpec {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            mixture: Mixture::default(),
+            fluid: FluidSpec::default(),
+            minerals: MineralsSpec::default(),
+            van_der_waals: true,
+            sample: SampleSpec::default(),
+            loading: LoadingSpec::default(),
+            model: Model::Dem,
+            solver: SolverSpec::default(),
+        }
+    }
+}
+
+/// Turn a serde path into a JSON pointer (`/a/b/3`).
+fn pointer_of(path: &serde_path_to_error::Path) -> String {
+    use serde_path_to_error::Segment;
+    let mut out = String::new();
+    for seg in path.iter() {
+        match seg {
+            Segment::Seq { index } => out.push_str(&format!("/{index}")),
+            Segment::Map { key } => {
+                out.push('/');
+                out.push_str(&key.replace('~', "~0").replace('/', "~1"));
+            }
+            Segment::Enum { variant } => {
+                out.push('/');
+                out.push_str(variant);
+            }
+            Segment::Unknown => {}
+        }
+    }
+    out
+}
+
+impl JobSpec {
+    /// Parse and validate a spec from JSON text.
+    pub fn parse(text: &str) -> Result<JobSpec, SpecError> {
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| SpecError::new("", format!("malformed JSON: {e}")))?;
+        Self::from_value(value)
+    }
+
+    /// Deserialize and validate a spec from a JSON value.
+    pub fn from_value(value: serde_json::Value) -> Result<JobSpec, SpecError> {
+        if !value.is_object() {
+            return Err(SpecError::new("", "a job spec must be a JSON object"));
+        }
+        let spec: JobSpec = serde_path_to_error::deserialize(value).map_err(|e| {
+            let field = pointer_of(e.path());
+            let inner = e.into_inner().to_string();
+            SpecError::new(field, inner)
+        })?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// Check every value against its admissible range.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        fn range(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), SpecError> {
+            if !v.is_finite() || v < lo || v > hi {
+                Err(SpecError::new(
+                    field,
+                    format!("must be between {lo} and {hi} {unit}, got {v}"),
+                ))
+            } else {
+                Ok(())
+            }
+        }
+        fn positive(field: &str, v: f64, hi: f64, unit: &str) -> Result<(), SpecError> {
+            if !v.is_finite() || v <= 0.0 || v > hi {
+                Err(SpecError::new(
+                    field,
+                    format!("must be positive and at most {hi} {unit}, got {v}"),
+                ))
+            } else {
+                Ok(())
+            }
+        }
+        fn count(field: &str, v: u64, lo: u64, hi: u64) -> Result<(), SpecError> {
+            if v < lo || v > hi {
+                Err(SpecError::new(
+                    field,
+                    format!("must be an integer from {lo} to {hi}, got {v}"),
+                ))
+            } else {
+                Ok(())
+            }
+        }
+        if self.name.len() > 200 {
+            return Err(SpecError::new("/name", "must be at most 200 characters"));
+        }
+        range(
+            "/mixture/montmorillonite_fraction",
+            self.mixture.montmorillonite_fraction,
+            0.0,
+            1.0,
+            "(dry-mass fraction)",
+        )?;
+        let f = &self.fluid;
+        if !f.concentration_mol_per_l.is_finite() || f.concentration_mol_per_l <= 0.0 {
+            return Err(SpecError::new(
+                "/fluid/concentration_mol_per_l",
+                format!("must be positive, got {}", f.concentration_mol_per_l),
+            ));
+        }
+        range(
+            "/fluid/concentration_mol_per_l",
+            f.concentration_mol_per_l,
+            1e-7,
+            1.0,
+            "mol/L",
+        )?;
+        count("/fluid/valence", f.valence as u64, 1, 3)?;
+        range("/fluid/temperature_k", f.temperature_k, 250.0, 450.0, "K")?;
+        range(
+            "/fluid/relative_permittivity",
+            f.relative_permittivity,
+            1.0,
+            200.0,
+            "",
+        )?;
+        for (name, m) in [
+            ("montmorillonite", &self.minerals.montmorillonite),
+            ("kaolinite", &self.minerals.kaolinite),
+        ] {
+            let p = |k: &str| format!("/minerals/{name}/{k}");
+            if let Some(v) = m.specific_surface_m2_per_g {
+                positive(&p("specific_surface_m2_per_g"), v, 3000.0, "m²/g")?;
+            }
+            if let Some(v) = m.cec_meq_per_100g {
+                positive(&p("cec_meq_per_100g"), v, 1000.0, "meq/100 g")?;
+            }
+            if let Some(v) = m.specific_gravity {
+                range(&p("specific_gravity"), v, 1.0, 10.0, "")?;
+            }
+            if let Some(v) = m.length_nm {
+                range(&p("length_nm"), v, 5.0, 1e5, "nm")?;
+            }
+            if let Some(v) = m.thickness_nm {
+                range(&p("thickness_nm"), v, 0.1, 1e3, "nm")?;
+            }
+            if let Some(v) = m.hamaker_j {
+                range(&p("hamaker_j"), v, 0.0, 1e-18, "J")?;
+            }
+            if let Some(v) = m.segments {
+                count(&p("segments"), v as u64, 1, 64)?;
+            }
+            if let Some(v) = m.layers_per_particle {
+                count(&p("layers_per_particle"), v as u64, 1, 100)?;
+            }
+            if let Some(v) = m.youngs_modulus_gpa {
+                positive(&p("youngs_modulus_gpa"), v, 1e4, "GPa")?;
+            }
+        }
+        let s = &self.sample;
+        count("/sample/particles", s.particles as u64, 1, 1_000_000)?;
+        range(
+            "/sample/initial_void_ratio",
+            s.initial_void_ratio,
+            0.5,
+            200.0,
+            "",
+        )?;
+        let l = &self.loading;
+        if l.stages_kpa.is_empty() {
+            return Err(SpecError::new(
+                "/loading/stages_kpa",
+                "must hold at least one stress",
+            ));
+        }
+        if l.stages_kpa.len() + l.unloading_kpa.len() > 1000 {
+            return Err(SpecError::new(
+                "/loading/stages_kpa",
+                "at most 1000 stages in all",
+            ));
+        }
+        for (i, &p) in l.stages_kpa.iter().enumerate() {
+            let field = format!("/loading/stages_kpa/{i}");
+            positive(&field, p, 1e7, "kPa")?;
+            if i > 0 && p <= l.stages_kpa[i - 1] {
+                return Err(SpecError::new(
+                    field,
+                    format!(
+                        "loading stages must be strictly increasing: {p} follows {}",
+                        l.stages_kpa[i - 1]
+                    ),
+                ));
+            }
+        }
+        let mut prev = *l.stages_kpa.last().expect("non-empty");
+        for (i, &p) in l.unloading_kpa.iter().enumerate() {
+            let field = format!("/loading/unloading_kpa/{i}");
+            positive(&field, p, 1e7, "kPa")?;
+            if p >= prev {
+                return Err(SpecError::new(
+                    field,
+                    format!("unloading stages must be strictly decreasing below the last stage: {p} follows {prev}"),
+                ));
+            }
+            prev = p;
+        }
+        let v = &self.solver;
+        range("/solver/damping", v.damping, 0.0, 0.99, "")?;
+        range("/solver/tolerance", v.tolerance, 1e-9, 0.5, "")?;
+        count(
+            "/solver/max_steps_per_stage",
+            v.max_steps_per_stage,
+            1,
+            1_000_000_000,
+        )?;
+        range(
+            "/solver/time_step_factor",
+            v.time_step_factor,
+            1e-3,
+            1.0,
+            "",
+        )?;
+        if let Some(n) = v.strips_per_face {
+            count("/solver/strips_per_face", n as u64, 1, 1000)?;
+        }
+        range(
+            "/solver/friction_coefficient",
+            v.friction_coefficient,
+            0.0,
+            10.0,
+            "",
+        )?;
+        range(
+            "/solver/max_overlap_ratio",
+            v.max_overlap_ratio,
+            1e-4,
+            0.5,
+            "",
+        )?;
+        if let Some(n) = v.threads {
+            count("/solver/threads", n as u64, 1, 256)?;
+        }
+        Ok(())
+    }
+
+    /// The canonical form: every mineral default filled in, so two specs that mean the same
+    /// computation serialize identically (used as the cache key).
+    pub fn canonical(&self) -> JobSpec {
+        let mut c = self.clone();
+        for (m, d) in [
+            (
+                &mut c.minerals.montmorillonite,
+                super::mineral::MineralDefaults::MONTMORILLONITE,
+            ),
+            (
+                &mut c.minerals.kaolinite,
+                super::mineral::MineralDefaults::KAOLINITE,
+            ),
+        ] {
+            let r = super::mineral::Mineral::resolve(m, &d);
+            *m = r.to_spec();
+        }
+        c
+    }
+
+    /// A stable hex digest of the canonical form (SHA-256 of its JSON).
+    pub fn canonical_hash(&self) -> String {
+        use sha2::Digest;
+        let json = serde_json::to_string(&self.canonical()).expect("spec serializes");
+        let digest = sha2::Sha256::digest(json.as_bytes());
+        digest.iter().map(|b| format!("{b:02x}")).collect()
+    }
+}

@@ -1,0 +1,196 @@
+//! Tabulated net pressure P_DDL(h) − p_vdW(h) for one pair of minerals (physics.md §4.4).
+//!
+//! Built once per job on a uniform grid in ln h from h_min to the cut-off, interpolated by
+//! monotone cubic Hermite in ln h, with dP/dh for time-step and servo stiffness bounds.
+
+use super::ddl::DdlPair;
+use super::numeric::limit_monotone;
+use super::vdw;
+
+/// Grid nodes per unit of ln h (Δ ln h = 0.01).
+const NODES_PER_LN: f64 = 100.0;
+
+/// The interaction law of one mineral pair: double layer plus, when on, van der Waals.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairLaw {
+    pub ddl: DdlPair,
+    /// (A12 in J, t1, t2 in m) when van der Waals is on.
+    pub vdw: Option<(f64, f64, f64)>,
+}
+
+impl PairLaw {
+    /// (P_DDL, p_vdW) at gap h, Pa; p_vdW is positive when attractive.
+    pub fn components(&self, h: f64) -> (f64, f64) {
+        let p = self.ddl.pressure(h);
+        let a = self
+            .vdw
+            .map_or(0.0, |(a, t1, t2)| vdw::pressure(a, t1, t2, h));
+        (p, a)
+    }
+
+    /// Net repulsive pressure P_DDL − p_vdW at gap h, Pa.
+    pub fn net(&self, h: f64) -> f64 {
+        let (p, a) = self.components(h);
+        p - a
+    }
+}
+
+/// Net pressure table of one pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PressureTable {
+    x0: f64,
+    inv_dx: f64,
+    dx: f64,
+    /// Net pressure at the nodes, Pa.
+    p: Vec<f64>,
+    /// dP/d(ln h) at the nodes, Pa.
+    m: Vec<f64>,
+    /// Floor gap: pressures below it are evaluated at h_min, m.
+    pub h_min: f64,
+    /// Cut-off gap: beyond it the pressure is taken as zero, m.
+    pub h_cut: f64,
+    /// Largest |dP/dh| over the table, Pa/m (the stiffest tangent of the law).
+    pub max_stiffness: f64,
+    /// Largest net pressure over the table, Pa.
+    pub max_pressure: f64,
+}
+
+impl PressureTable {
+    /// Tabulate `law` from `h_min` outwards until both the double-layer and the van der Waals
+    /// pressure fall below `tol` (Pa), or `h_cut_max` is reached.
+    pub fn build(law: &PairLaw, h_min: f64, h_cut_max: f64, tol: f64) -> PressureTable {
+        let dx = 1.0 / NODES_PER_LN;
+        let x0 = h_min.ln();
+        let mut p = Vec::with_capacity(1024);
+        loop {
+            let h = (x0 + p.len() as f64 * dx).exp();
+            let (ddl, att) = law.components(h);
+            p.push(ddl - att);
+            let done = (ddl.abs() < tol && att.abs() < tol && p.len() > 8) || h >= h_cut_max;
+            if done {
+                break;
+            }
+        }
+        let n = p.len();
+        let mut m = vec![0.0; n];
+        for i in 0..n {
+            m[i] = if i >= 2 && i + 2 < n {
+                (p[i - 2] - 8.0 * p[i - 1] + 8.0 * p[i + 1] - p[i + 2]) / (12.0 * dx)
+            } else if i == 0 {
+                (-3.0 * p[0] + 4.0 * p[1] - p[2]) / (2.0 * dx)
+            } else if i == n - 1 {
+                (3.0 * p[n - 1] - 4.0 * p[n - 2] + p[n - 3]) / (2.0 * dx)
+            } else {
+                (p[i + 1] - p[i - 1]) / (2.0 * dx)
+            };
+        }
+        limit_monotone(dx, &p, &mut m);
+        let h_cut = (x0 + (n - 1) as f64 * dx).exp();
+        let mut max_stiffness: f64 = 0.0;
+        for (i, mi) in m.iter().enumerate() {
+            let h = (x0 + i as f64 * dx).exp();
+            max_stiffness = max_stiffness.max(mi.abs() / h);
+        }
+        let max_pressure = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        PressureTable {
+            x0,
+            inv_dx: 1.0 / dx,
+            dx,
+            p,
+            m,
+            h_min,
+            h_cut,
+            max_stiffness,
+            max_pressure,
+        }
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+
+    /// Gap of node i, m.
+    pub fn node_gap(&self, i: usize) -> f64 {
+        (self.x0 + i as f64 * self.dx).exp()
+    }
+
+    /// Net pressure at node i, Pa.
+    pub fn node_pressure(&self, i: usize) -> f64 {
+        self.p[i]
+    }
+
+    /// Net pressure (Pa) and its derivative dP/dh (Pa/m) at gap h (m).
+    /// Below h_min: the value at h_min and zero slope; beyond h_cut: zero.
+    #[inline]
+    pub fn eval(&self, h: f64) -> (f64, f64) {
+        if h >= self.h_cut {
+            return (0.0, 0.0);
+        }
+        if h <= self.h_min {
+            return (self.p[0], 0.0);
+        }
+        let t = (h.ln() - self.x0) * self.inv_dx;
+        let i = (t as usize).min(self.p.len() - 2);
+        let s = t - i as f64;
+        let (p0, p1) = (self.p[i], self.p[i + 1]);
+        let (m0, m1) = (self.m[i] * self.dx, self.m[i + 1] * self.dx);
+        let s2 = s * s;
+        let s3 = s2 * s;
+        let value = (2.0 * s3 - 3.0 * s2 + 1.0) * p0
+            + (s3 - 2.0 * s2 + s) * m0
+            + (-2.0 * s3 + 3.0 * s2) * p1
+            + (s3 - s2) * m1;
+        let dvds = (6.0 * s2 - 6.0 * s) * p0
+            + (3.0 * s2 - 4.0 * s + 1.0) * m0
+            + (-6.0 * s2 + 6.0 * s) * p1
+            + (3.0 * s2 - 2.0 * s) * m1;
+        (value, dvds * self.inv_dx / h)
+    }
+
+    /// Net pressure only, Pa.
+    #[inline]
+    pub fn pressure(&self, h: f64) -> f64 {
+        self.eval(h).0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::fluid::Fluid;
+    use crate::dem::spec::BoundaryCondition;
+
+    #[test]
+    fn table_matches_direct_solution() {
+        let f = Fluid::new(1e-3, 1.0, 298.0, 80.0);
+        for bc in [
+            BoundaryCondition::ConstantPotential,
+            BoundaryCondition::ConstantCharge,
+        ] {
+            for vdw in [None, Some((2.2e-20, 0.926e-9, 51.3e-9))] {
+                let law = PairLaw {
+                    ddl: DdlPair::new(&f, 0.1206, 0.193, bc),
+                    vdw,
+                };
+                let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
+                for k in 0..200 {
+                    let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(k as f64 / 200.0 + 0.0013);
+                    if h >= t.h_cut {
+                        continue;
+                    }
+                    let direct = law.net(h);
+                    let got = t.pressure(h);
+                    assert!(
+                        (got - direct).abs() <= 1e-4 * direct.abs().max(1.0),
+                        "{bc:?} h={h}: {got} vs {direct}"
+                    );
+                }
+            }
+        }
+    }
+}
