@@ -1,1 +1,2 @@
 pub mod dem;
+pub mod service;

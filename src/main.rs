@@ -32,6 +32,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Serve the HTTP API and the status page (see api/openapi.yaml).
+    Serve(claydem::service::ServeArgs),
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -93,10 +95,37 @@ fn run(spec: PathBuf, model: Option<ModelArg>, quiet: bool) -> Result<(), String
     Ok(())
 }
 
+/// Log to stderr: `RUST_LOG` filters (default `info`), `CLAYDEM_LOG=json` for JSON lines.
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    if std::env::var("CLAYDEM_LOG").is_ok_and(|v| v == "json") {
+        builder.json().init();
+    } else {
+        builder.init();
+    }
+}
+
+fn serve(args: claydem::service::ServeArgs) -> Result<(), String> {
+    init_logging();
+    let config = args.into_config();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    runtime
+        .block_on(claydem::service::run(config))
+        .map_err(|e| e.to_string())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Run { spec, model, quiet } => run(spec, model, quiet),
+        Command::Serve(args) => serve(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

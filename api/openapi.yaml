@@ -1,0 +1,540 @@
+openapi: 3.1.0
+info:
+  title: claydem
+  version: 0.1.0
+  summary: DEM oedometer simulations of montmorillonite/kaolinite clays.
+  description: |
+    `claydem serve` queues job specs, computes them on a pool of solver threads (the
+    `theory` model at once, the `dem` model in seconds to minutes) and keeps jobs, progress and
+    results in an SQLite file that survives restarts.
+
+    * Errors are JSON `{"error": "...", "field": "/json/pointer", "limit": "..."}` (schema
+      `Error`): 400 malformed JSON, 401 missing token, 404 unknown job or no result yet,
+      409 wrong state, 413 body over 1 MiB, 415 not `application/json`, 422 invalid spec or
+      parameter (`field` names it; `limit` names an exceeded server limit), 503 queue full
+      (with `Retry-After`).
+    * When the server has a token (mandatory when it listens on a non-loopback address),
+      every mutating route (POST, DELETE) requires `Authorization: Bearer <token>`.
+    * Every response carries an `x-request-id` header (the client's, or a new UUID).
+    * Every number in a JSON body is finite.
+  license:
+    name: MIT
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearer: []
+tags:
+  - name: jobs
+  - name: service
+  - name: page
+paths:
+  /api/jobs:
+    post:
+      tags: [jobs]
+      operationId: submitJob
+      summary: Submit a job spec.
+      description: |
+        The spec is validated (defaults filled in for absent fields; `{}` is valid). A spec whose
+        canonical form equals that of a job that already succeeded returns that job with 200 and
+        no recomputation; otherwise a new job is queued (201).
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/JobSpec' }
+      responses:
+        '200':
+          description: 'Cache hit: the succeeded job with the same canonical spec.'
+          headers:
+            Location: { $ref: '#/components/headers/Location' }
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '201':
+          description: The job was queued.
+          headers:
+            Location: { $ref: '#/components/headers/Location' }
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '400': { $ref: '#/components/responses/Error' }
+        '401': { $ref: '#/components/responses/Error' }
+        '413': { $ref: '#/components/responses/Error' }
+        '415': { $ref: '#/components/responses/Error' }
+        '422': { $ref: '#/components/responses/Error' }
+        '503': { $ref: '#/components/responses/QueueFull' }
+    get:
+      tags: [jobs]
+      operationId: listJobs
+      summary: List jobs, newest first.
+      parameters:
+        - name: status
+          in: query
+          schema: { $ref: '#/components/schemas/Status' }
+        - name: limit
+          in: query
+          schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
+        - name: offset
+          in: query
+          schema: { type: integer, minimum: 0, default: 0 }
+      responses:
+        '200':
+          description: A page of jobs.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/JobList' }
+        '422': { $ref: '#/components/responses/Error' }
+  /api/jobs/{id}:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    get:
+      tags: [jobs]
+      operationId: getJob
+      summary: A job with its status, progress, and result or error.
+      responses:
+        '200':
+          description: The job.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '404': { $ref: '#/components/responses/Error' }
+    delete:
+      tags: [jobs]
+      operationId: deleteJob
+      summary: Delete a finished job.
+      responses:
+        '204': { description: Deleted. }
+        '401': { $ref: '#/components/responses/Error' }
+        '404': { $ref: '#/components/responses/Error' }
+        '409': { $ref: '#/components/responses/Error' }
+  /api/jobs/{id}/result:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    get:
+      tags: [jobs]
+      operationId: getJobResult
+      summary: The result of a succeeded job.
+      responses:
+        '200':
+          description: The result.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/JobResult' }
+        '404':
+          description: No such job, or no result (yet); `error` says which.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Error' }
+  /api/jobs/{id}/curve.csv:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    get:
+      tags: [jobs]
+      operationId: getJobCurveCsv
+      summary: The e–log σ' curve of a succeeded job as CSV.
+      description: |
+        Header `stage,branch,stress_kpa,measured_stress_kpa,void_ratio,converged,steps,unbalanced_ratio,max_overlap_ratio,mean_orientation_deg,coordination,collapsed,reason`,
+        one row per stage.
+      responses:
+        '200':
+          description: The curve.
+          content:
+            text/csv:
+              schema: { type: string }
+        '404': { $ref: '#/components/responses/Error' }
+  /api/jobs/{id}/events:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+      - name: Last-Event-ID
+        in: header
+        description: Resume after this event id (only newer events are sent).
+        schema: { type: integer, minimum: 0 }
+    get:
+      tags: [jobs]
+      operationId: getJobEvents
+      summary: Server-sent events of a job.
+      description: |
+        `text/event-stream` (works with `curl -N`). While the job waits or runs: `event: progress`
+        with data `ProgressEvent`, at most about five a second. Then one final event, after which
+        the stream ends: `event: result` with data `JobResult`, or `event: error` with data
+        `ErrorEvent` (failed or cancelled). Every event has an `id:`, increasing over the job's
+        life (also across server restarts); reconnecting with `Last-Event-ID` sends only newer
+        events (the current progress if it changed, then the final event). A comment is sent
+        every 15 s to keep the connection open.
+      responses:
+        '200':
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema: { type: string }
+        '400': { $ref: '#/components/responses/Error' }
+        '404': { $ref: '#/components/responses/Error' }
+  /api/jobs/{id}/cancel:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    post:
+      tags: [jobs]
+      operationId: cancelJob
+      summary: Cancel a queued or running job.
+      description: |
+        A queued job is cancelled at once; a running solver is told to stop and the answer waits
+        up to one second for it: 200 with the cancelled job, or 202 with the job still stopping.
+      responses:
+        '200':
+          description: The cancelled job.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '202':
+          description: The job is stopping.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '401': { $ref: '#/components/responses/Error' }
+        '404': { $ref: '#/components/responses/Error' }
+        '409': { $ref: '#/components/responses/Error' }
+  /healthz:
+    get:
+      tags: [service]
+      operationId: health
+      summary: Liveness and queue state.
+      responses:
+        '200':
+          description: The server is up.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Health' }
+  /metrics:
+    get:
+      tags: [service]
+      operationId: metrics
+      summary: Prometheus metrics (text format 0.0.4).
+      description: |
+        `claydem_queue_depth`, `claydem_queue_capacity`, `claydem_jobs_running`,
+        `claydem_workers`, `claydem_jobs_finished_total{status}`, `claydem_jobs_stored{status}`,
+        `claydem_solver_segment_steps_total`, `claydem_solver_seconds_total`,
+        `claydem_solver_segment_steps_per_second`.
+      responses:
+        '200':
+          description: The metrics.
+          content:
+            text/plain:
+              schema: { type: string }
+  /api/openapi.yaml:
+    get:
+      tags: [service]
+      operationId: openapi
+      summary: This document.
+      responses:
+        '200':
+          description: The OpenAPI document.
+          content:
+            application/yaml:
+              schema: { type: string }
+  /:
+    get:
+      tags: [page]
+      operationId: statusPage
+      summary: The status page.
+      responses:
+        '200':
+          description: index.html
+          content:
+            text/html:
+              schema: { type: string }
+  /static/{path}:
+    get:
+      tags: [page]
+      operationId: staticFile
+      summary: A file of the status page (the router's `/static/{*path}`).
+      parameters:
+        - name: path
+          in: path
+          required: true
+          description: Path under static/, may contain `/`.
+          schema: { type: string }
+      responses:
+        '200':
+          description: The file, with its content type.
+          content:
+            '*/*':
+              schema: { type: string }
+        '404': { $ref: '#/components/responses/Error' }
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: Required on POST and DELETE routes when the server has a token.
+  headers:
+    Location:
+      description: Path of the job, `/api/jobs/{id}`.
+      schema: { type: string }
+  parameters:
+    JobId:
+      name: id
+      in: path
+      required: true
+      schema: { type: string, format: uuid }
+  responses:
+    Error:
+      description: An error.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    QueueFull:
+      description: The queue is full; retry after `Retry-After` seconds.
+      headers:
+        Retry-After:
+          schema: { type: integer, minimum: 1 }
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      additionalProperties: false
+      properties:
+        error: { type: string, description: What went wrong. }
+        field:
+          type: string
+          description: JSON pointer into the spec (`""` for the whole document) or the name of the query parameter or header.
+        limit:
+          type: string
+          enum: [max_particles, max_stages]
+          description: The server limit that was exceeded.
+    Status:
+      type: string
+      enum: [queued, running, succeeded, failed, cancelled]
+    Model:
+      type: string
+      enum: [theory, dem]
+    ProgressView:
+      type: object
+      required: [stage, stages, step, void_ratio, unbalanced_ratio, fraction]
+      additionalProperties: false
+      properties:
+        stage: { type: integer, minimum: 0, description: Current stage (0-based). }
+        stages: { type: integer, minimum: 0 }
+        step: { type: integer, minimum: 0, description: Steps done in the current stage. }
+        void_ratio: { type: [number, 'null'] }
+        unbalanced_ratio: { type: [number, 'null'] }
+        fraction: { type: number, minimum: 0, maximum: 1, description: Fraction of the job done. }
+    JobFields:
+      type: object
+      required: [id, status, name, model, spec_hash, montmorillonite_fraction, seed, sweep_id, created_at,
+        started_at, finished_at, progress, stage, stages, current, attempts, cc, cs, error]
+      properties:
+        id: { type: string, format: uuid }
+        status: { $ref: '#/components/schemas/Status' }
+        name: { type: string }
+        model: { $ref: '#/components/schemas/Model' }
+        spec_hash: { type: string, pattern: '^[0-9a-f]{64}$', description: SHA-256 of the canonical spec (the cache key). }
+        montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
+        seed: { type: integer, minimum: 0 }
+        sweep_id: { type: [string, 'null'] }
+        created_at: { type: string, format: date-time }
+        started_at: { type: [string, 'null'], format: date-time }
+        finished_at: { type: [string, 'null'], format: date-time }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        stage: { type: [integer, 'null'], minimum: 0, description: Current (or last) stage, 0-based. }
+        stages: { type: [integer, 'null'], minimum: 0 }
+        current:
+          description: The last progress report (null before the job starts).
+          oneOf:
+            - { $ref: '#/components/schemas/ProgressView' }
+            - { type: 'null' }
+        attempts: { type: integer, minimum: 0, description: Times the job was started. }
+        cc: { type: [number, 'null'], description: Compression index when succeeded. }
+        cs: { type: [number, 'null'], description: Swelling index when succeeded. }
+        error: { type: [string, 'null'], description: Why the job failed or was cancelled. }
+    JobSummary:
+      allOf:
+        - { $ref: '#/components/schemas/JobFields' }
+      unevaluatedProperties: false
+    Job:
+      allOf:
+        - { $ref: '#/components/schemas/JobFields' }
+        - type: object
+          required: [spec, result]
+          properties:
+            spec: { $ref: '#/components/schemas/JobSpec' }
+            result:
+              description: The result when succeeded, else null.
+              oneOf:
+                - { $ref: '#/components/schemas/JobResult' }
+                - { type: 'null' }
+      unevaluatedProperties: false
+    JobList:
+      type: object
+      required: [jobs, total, limit, offset, next_offset]
+      additionalProperties: false
+      properties:
+        jobs:
+          type: array
+          items: { $ref: '#/components/schemas/JobSummary' }
+        total: { type: integer, minimum: 0, description: Jobs matching the filter. }
+        limit: { type: integer, minimum: 1 }
+        offset: { type: integer, minimum: 0 }
+        next_offset: { type: [integer, 'null'], description: Offset of the next page, null on the last. }
+    Health:
+      type: object
+      required: [status, version, workers, queue_depth, queue_capacity, running]
+      additionalProperties: false
+      properties:
+        status: { const: ok }
+        version: { type: string }
+        workers: { type: integer, minimum: 1 }
+        queue_depth: { type: integer, minimum: 0 }
+        queue_capacity: { type: integer, minimum: 1 }
+        running: { type: integer, minimum: 0 }
+    ProgressEvent:
+      description: Data of an SSE `progress` event.
+      type: object
+      required: [job, status, fraction, current]
+      additionalProperties: false
+      properties:
+        job: { type: string, format: uuid }
+        status: { $ref: '#/components/schemas/Status' }
+        fraction: { type: number, minimum: 0, maximum: 1 }
+        current:
+          oneOf:
+            - { $ref: '#/components/schemas/ProgressView' }
+            - { type: 'null' }
+    ErrorEvent:
+      description: Data of the final SSE `error` event.
+      type: object
+      required: [job, status, error]
+      additionalProperties: false
+      properties:
+        job: { type: string, format: uuid }
+        status: { enum: [failed, cancelled] }
+        error: { type: string }
+    IndexFit:
+      type: object
+      description: Least-squares slope −Δe/Δlog10 σ' over a stress range.
+      required: [value, from_kpa, to_kpa, r2, points]
+      additionalProperties: false
+      properties:
+        value: { type: number }
+        from_kpa: { type: number }
+        to_kpa: { type: number }
+        r2: { type: number }
+        points: { type: integer, minimum: 0 }
+    StagePoint:
+      type: object
+      required: [stress_kpa, measured_stress_kpa, void_ratio, branch, converged, steps, unbalanced_ratio,
+        max_overlap_ratio, mean_orientation_deg, coordination, collapsed]
+      additionalProperties: false
+      properties:
+        stress_kpa: { type: number, description: Target vertical effective stress, kPa. }
+        measured_stress_kpa: { type: number, description: Stress on the top platen at the end of the stage, kPa. }
+        void_ratio: { type: number }
+        branch: { enum: [loading, unloading] }
+        converged: { type: boolean }
+        reason: { type: string, description: Why the stage did not converge (absent when it did). }
+        steps: { type: integer, minimum: 0 }
+        unbalanced_ratio: { type: number }
+        max_overlap_ratio: { type: number }
+        mean_orientation_deg: { type: number }
+        coordination: { type: number }
+        collapsed: { type: boolean }
+    JobResult:
+      type: object
+      required: [model, curve, cc, cs, particles, segment_steps, wall_time_s, warnings]
+      additionalProperties: false
+      properties:
+        model: { $ref: '#/components/schemas/Model' }
+        curve:
+          type: array
+          items: { $ref: '#/components/schemas/StagePoint' }
+        cc:
+          description: Compression index (null with fewer than 2 loading points).
+          oneOf:
+            - { $ref: '#/components/schemas/IndexFit' }
+            - { type: 'null' }
+        cs:
+          description: Swelling index (null without an unloading branch).
+          oneOf:
+            - { $ref: '#/components/schemas/IndexFit' }
+            - { type: 'null' }
+        particles:
+          type: object
+          required: [montmorillonite, kaolinite]
+          additionalProperties: false
+          properties:
+            montmorillonite: { type: integer, minimum: 0 }
+            kaolinite: { type: integer, minimum: 0 }
+        segment_steps: { type: integer, minimum: 0, description: Bodies × steps summed over stages. }
+        wall_time_s: { type: number, minimum: 0 }
+        warnings:
+          type: array
+          items: { type: string }
+    MineralSpec:
+      type: object
+      description: Optional per-mineral overrides; absent fields take the mineral's defaults.
+      properties:
+        specific_surface_m2_per_g: { type: number }
+        cec_meq_per_100g: { type: number }
+        specific_gravity: { type: number }
+        length_nm: { type: number }
+        thickness_nm: { type: number }
+        hamaker_j: { type: number }
+        flexible: { type: boolean }
+        segments: { type: integer }
+        layers_per_particle: { type: integer }
+        youngs_modulus_gpa: { type: number }
+    JobSpec:
+      type: object
+      description: |
+        What to compute. Every field is optional (`{}` is valid) and unknown fields are rejected
+        with 422; see physics.md for the defaults and admissible ranges. The server also limits
+        `sample.particles` (`max_particles`) and the number of stages (`max_stages`).
+      properties:
+        name: { type: string, maxLength: 200 }
+        model: { $ref: '#/components/schemas/Model' }
+        van_der_waals: { type: boolean }
+        mixture:
+          type: object
+          properties:
+            montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
+        fluid:
+          type: object
+          properties:
+            concentration_mol_per_l: { type: number }
+            valence: { type: integer, minimum: 1, maximum: 3 }
+            temperature_k: { type: number }
+            relative_permittivity: { type: number }
+            boundary_condition: { enum: [constant_potential, constant_charge] }
+        minerals:
+          type: object
+          properties:
+            montmorillonite: { $ref: '#/components/schemas/MineralSpec' }
+            kaolinite: { $ref: '#/components/schemas/MineralSpec' }
+        sample:
+          type: object
+          properties:
+            particles: { type: integer, minimum: 1 }
+            seed: { type: integer, minimum: 0 }
+            fabric: { enum: [random, parallel] }
+            lateral_boundary: { enum: [periodic, walls] }
+            initial_void_ratio: { type: number }
+        loading:
+          type: object
+          properties:
+            stages_kpa: { type: array, items: { type: number } }
+            unloading_kpa: { type: array, items: { type: number } }
+        solver:
+          type: object
+          properties:
+            scheme: { enum: [fire, cundall] }
+            damping: { type: number }
+            tolerance: { type: number }
+            max_steps_per_stage: { type: integer, minimum: 1 }
+            time_step_factor: { type: number }
+            strips_per_face: { type: integer, minimum: 1 }
+            friction_coefficient: { type: number }
+            max_overlap_ratio: { type: number }
+            threads: { type: integer, minimum: 1 }

@@ -1,0 +1,359 @@
+//! The durable store: jobs, their last progress and their results in one SQLite file (WAL mode),
+//! so nothing is lost across a restart. One connection behind a mutex with short critical
+//! sections; async code reaches it through [`Store::call`] (a blocking-pool task), solver
+//! threads call it directly.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use rusqlite::{params, Connection, OptionalExtension, Row};
+
+use super::job::{JobRecord, Status};
+
+/// Error of the store (SQLite or a corrupt row).
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database: {0}")]
+    Sqlite(#[from] rusqlite::Error),
+    #[error("database task: {0}")]
+    Task(String),
+}
+
+pub type StoreResult<T> = Result<T, StoreError>;
+
+/// Schema version stored in `PRAGMA user_version`.
+const SCHEMA_VERSION: i64 = 1;
+
+const SCHEMA: &str = "
+CREATE TABLE IF NOT EXISTS jobs (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    status TEXT NOT NULL,
+    name TEXT NOT NULL,
+    model TEXT NOT NULL,
+    spec TEXT NOT NULL,
+    spec_hash TEXT NOT NULL,
+    family_hash TEXT NOT NULL,
+    fraction REAL NOT NULL,
+    seed INTEGER NOT NULL,
+    sweep_id TEXT,
+    created_ms INTEGER NOT NULL,
+    started_ms INTEGER,
+    finished_ms INTEGER,
+    event_seq INTEGER NOT NULL DEFAULT 0,
+    progress REAL NOT NULL DEFAULT 0,
+    progress_json TEXT,
+    attempts INTEGER NOT NULL DEFAULT 0,
+    interruptions INTEGER NOT NULL DEFAULT 0,
+    result TEXT,
+    error TEXT,
+    cc REAL,
+    cs REAL
+);
+CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs(status, seq);
+CREATE INDEX IF NOT EXISTS jobs_by_hash ON jobs(spec_hash, status);
+CREATE INDEX IF NOT EXISTS jobs_by_family ON jobs(family_hash, model, status, fraction);
+";
+
+const COLUMNS: &str = "id, status, name, model, spec, spec_hash, family_hash, fraction, seed, \
+    sweep_id, created_ms, started_ms, finished_ms, event_seq, progress, progress_json, attempts, \
+    interruptions, result, error, cc, cs";
+
+fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
+    let status: String = row.get(1)?;
+    Ok(JobRecord {
+        id: row.get(0)?,
+        status: Status::parse(&status).unwrap_or(Status::Failed),
+        name: row.get(2)?,
+        model: row.get(3)?,
+        spec: row.get(4)?,
+        spec_hash: row.get(5)?,
+        family_hash: row.get(6)?,
+        montmorillonite_fraction: row.get(7)?,
+        seed: row.get::<_, i64>(8)? as u64,
+        sweep_id: row.get(9)?,
+        created_ms: row.get(10)?,
+        started_ms: row.get(11)?,
+        finished_ms: row.get(12)?,
+        event_seq: row.get::<_, i64>(13)? as u64,
+        progress: row.get(14)?,
+        progress_json: row.get(15)?,
+        attempts: row.get::<_, i64>(16)? as u32,
+        interruptions: row.get::<_, i64>(17)? as u32,
+        result: row.get(18)?,
+        error: row.get(19)?,
+        cc: row.get(20)?,
+        cs: row.get(21)?,
+    })
+}
+
+/// How a job ended, as written by [`Store::finish`].
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub status: Status,
+    pub result: Option<String>,
+    pub error: Option<String>,
+    pub cc: Option<f64>,
+    pub cs: Option<f64>,
+    pub event_seq: u64,
+    pub finished_ms: i64,
+}
+
+/// Handle to the database; cheap to clone.
+#[derive(Clone)]
+pub struct Store {
+    conn: Arc<Mutex<Connection>>,
+}
+
+impl Store {
+    /// Open (or create) the database file and bring its schema up to date.
+    pub fn open(path: &Path) -> StoreResult<Store> {
+        let conn = Connection::open(path)?;
+        conn.pragma_update(None, "journal_mode", "WAL")?;
+        conn.pragma_update(None, "synchronous", "NORMAL")?;
+        conn.busy_timeout(std::time::Duration::from_secs(5))?;
+        conn.execute_batch(SCHEMA)?;
+        conn.pragma_update(None, "user_version", SCHEMA_VERSION)?;
+        Ok(Store {
+            conn: Arc::new(Mutex::new(conn)),
+        })
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Connection> {
+        // A panic while holding the lock leaves SQLite consistent (each statement is atomic).
+        self.conn.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Run a blocking store operation off the async runtime.
+    pub async fn call<T, F>(&self, f: F) -> StoreResult<T>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Store) -> StoreResult<T> + Send + 'static,
+    {
+        let store = self.clone();
+        tokio::task::spawn_blocking(move || f(&store))
+            .await
+            .map_err(|e| StoreError::Task(e.to_string()))?
+    }
+
+    pub fn insert(&self, job: &JobRecord) -> StoreResult<()> {
+        self.lock().execute(
+            "INSERT INTO jobs (id, status, name, model, spec, spec_hash, family_hash, fraction, \
+             seed, sweep_id, created_ms, event_seq, progress, attempts, interruptions) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
+            params![
+                job.id,
+                job.status.as_str(),
+                job.name,
+                job.model,
+                job.spec,
+                job.spec_hash,
+                job.family_hash,
+                job.montmorillonite_fraction,
+                job.seed as i64,
+                job.sweep_id,
+                job.created_ms,
+                job.event_seq as i64,
+                job.progress,
+                job.attempts,
+                job.interruptions,
+            ],
+        )?;
+        Ok(())
+    }
+
+    pub fn get(&self, id: &str) -> StoreResult<Option<JobRecord>> {
+        Ok(self
+            .lock()
+            .query_row(
+                &format!("SELECT {COLUMNS} FROM jobs WHERE id = ?1"),
+                [id],
+                record,
+            )
+            .optional()?)
+    }
+
+    /// The oldest succeeded job with this canonical spec hash (the cache).
+    pub fn succeeded_with_hash(&self, hash: &str) -> StoreResult<Option<JobRecord>> {
+        Ok(self
+            .lock()
+            .query_row(
+                &format!(
+                    "SELECT {COLUMNS} FROM jobs WHERE spec_hash = ?1 AND status = 'succeeded' \
+                     ORDER BY seq LIMIT 1"
+                ),
+                [hash],
+                record,
+            )
+            .optional()?)
+    }
+
+    /// A page of jobs, newest first, optionally of one status; with the total count.
+    pub fn list(
+        &self,
+        status: Option<Status>,
+        limit: u32,
+        offset: u64,
+    ) -> StoreResult<(Vec<JobRecord>, u64)> {
+        let conn = self.lock();
+        let filter = status.map(|s| s.as_str().to_string());
+        let total: i64 = conn.query_row(
+            "SELECT COUNT(*) FROM jobs WHERE ?1 IS NULL OR status = ?1",
+            [&filter],
+            |r| r.get(0),
+        )?;
+        let mut stmt = conn.prepare(&format!(
+            "SELECT {COLUMNS} FROM jobs WHERE ?1 IS NULL OR status = ?1 \
+             ORDER BY seq DESC LIMIT ?2 OFFSET ?3"
+        ))?;
+        let rows = stmt
+            .query_map(params![filter, limit, offset as i64], record)?
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((rows, total as u64))
+    }
+
+    /// Jobs per status, over the whole database.
+    pub fn count_by_status(&self) -> StoreResult<Vec<(Status, u64)>> {
+        let conn = self.lock();
+        let mut stmt = conn.prepare("SELECT status, COUNT(*) FROM jobs GROUP BY status")?;
+        let rows = stmt
+            .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?)))?
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(rows
+            .into_iter()
+            .filter_map(|(s, n)| Status::parse(&s).map(|s| (s, n as u64)))
+            .collect())
+    }
+
+    /// Mark a queued job running; returns the new attempt count, or `None` when the job is no
+    /// longer queued (cancelled or deleted meanwhile).
+    pub fn start(&self, id: &str, now_ms: i64, event_seq: u64) -> StoreResult<Option<u32>> {
+        let conn = self.lock();
+        let n = conn.execute(
+            "UPDATE jobs SET status = 'running', started_ms = ?2, attempts = attempts + 1, \
+             progress = 0, progress_json = NULL, event_seq = ?3 \
+             WHERE id = ?1 AND status = 'queued'",
+            params![id, now_ms, event_seq as i64],
+        )?;
+        if n == 0 {
+            return Ok(None);
+        }
+        Ok(Some(
+            conn.query_row("SELECT attempts FROM jobs WHERE id = ?1", [id], |r| {
+                r.get::<_, i64>(0)
+            })? as u32,
+        ))
+    }
+
+    pub fn progress(&self, id: &str, event_seq: u64, fraction: f64, json: &str) -> StoreResult<()> {
+        self.lock().execute(
+            "UPDATE jobs SET event_seq = ?2, progress = ?3, progress_json = ?4 \
+             WHERE id = ?1 AND status = 'running'",
+            params![id, event_seq as i64, fraction, json],
+        )?;
+        Ok(())
+    }
+
+    /// Record the end of a job (terminal status) or its return to the queue (`queued`).
+    pub fn finish(&self, id: &str, o: &Outcome) -> StoreResult<()> {
+        let finished = o.status.is_terminal().then_some(o.finished_ms);
+        self.lock().execute(
+            "UPDATE jobs SET status = ?2, result = ?3, error = ?4, cc = ?5, cs = ?6, \
+             event_seq = ?7, finished_ms = ?8, \
+             progress = CASE WHEN ?2 = 'succeeded' THEN 1.0 ELSE progress END \
+             WHERE id = ?1",
+            params![
+                id,
+                o.status.as_str(),
+                o.result,
+                o.error,
+                o.cc,
+                o.cs,
+                o.event_seq as i64,
+                finished,
+            ],
+        )?;
+        Ok(())
+    }
+
+    /// Cancel a job that is still queued; false when it is not queued any more.
+    pub fn cancel_queued(&self, id: &str, event_seq: u64, now_ms: i64) -> StoreResult<bool> {
+        let n = self.lock().execute(
+            "UPDATE jobs SET status = 'cancelled', error = 'cancelled before it started', \
+             event_seq = ?2, finished_ms = ?3 WHERE id = ?1 AND status = 'queued'",
+            params![id, event_seq as i64, now_ms],
+        )?;
+        Ok(n > 0)
+    }
+
+    /// Delete a finished job; false when it does not exist or is not finished.
+    pub fn delete_finished(&self, id: &str) -> StoreResult<bool> {
+        let n = self.lock().execute(
+            "DELETE FROM jobs WHERE id = ?1 AND status IN ('succeeded', 'failed', 'cancelled')",
+            [id],
+        )?;
+        Ok(n > 0)
+    }
+
+    /// Startup recovery: jobs left `running` by a server that stopped uncleanly go back to the
+    /// queue (their interruption counted); those interrupted `max_interruptions` times, or whose
+    /// stored spec no longer parses, fail with reason `interrupted`. Returns the jobs to queue,
+    /// oldest first, and the number failed.
+    pub fn recover(
+        &self,
+        max_interruptions: u32,
+        now_ms: i64,
+        valid: impl Fn(&str) -> Result<(), String>,
+    ) -> StoreResult<(Vec<JobRecord>, usize)> {
+        let mut conn = self.lock();
+        let tx = conn.transaction()?;
+        tx.execute(
+            "UPDATE jobs SET status = 'queued', interruptions = interruptions + 1, \
+             event_seq = event_seq + 1 WHERE status = 'running'",
+            [],
+        )?;
+        let pending = {
+            let mut stmt = tx.prepare(&format!(
+                "SELECT {COLUMNS} FROM jobs WHERE status = 'queued' ORDER BY seq"
+            ))?;
+            let rows = stmt.query_map([], record)?;
+            rows.collect::<Result<Vec<_>, _>>()?
+        };
+        let mut keep = Vec::with_capacity(pending.len());
+        let mut failed = 0;
+        for job in pending {
+            let reason = if job.interruptions >= max_interruptions {
+                Some(format!(
+                    "interrupted: the server stopped {} times while this job ran",
+                    job.interruptions
+                ))
+            } else {
+                valid(&job.spec)
+                    .err()
+                    .map(|e| format!("interrupted: the stored spec cannot be resumed: {e}"))
+            };
+            match reason {
+                Some(reason) => {
+                    tx.execute(
+                        "UPDATE jobs SET status = 'failed', error = ?2, finished_ms = ?3, \
+                         event_seq = event_seq + 1 WHERE id = ?1",
+                        params![job.id, reason, now_ms],
+                    )?;
+                    failed += 1;
+                }
+                None => keep.push(job),
+            }
+        }
+        tx.commit()?;
+        Ok((keep, failed))
+    }
+
+    /// Test helper and crash simulation: force a job's status.
+    pub fn set_status(&self, id: &str, status: Status) -> StoreResult<()> {
+        self.lock().execute(
+            "UPDATE jobs SET status = ?2 WHERE id = ?1",
+            params![id, status.as_str()],
+        )?;
+        Ok(())
+    }
+}

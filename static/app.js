@@ -1,0 +1,1 @@
+// Placeholder: the status page script.
