@@ -325,9 +325,11 @@ fn run_job(inner: &Inner, id: &str, live: &LiveJob) -> Result<(), StoreError> {
         Err(reason) => o.error = Some(reason),
         Ok(Computed::Done(result)) => match check_finite(&result) {
             Ok(()) => {
-                inner
-                    .metrics
-                    .solver_work(result.segment_steps, result.wall_time_s);
+                if result.segment_steps > 0 {
+                    inner
+                        .metrics
+                        .solver_work(result.segment_steps, result.wall_time_s);
+                }
                 o.status = Status::Succeeded;
                 o.cc = result.cc.map(|f| f.value);
                 o.cs = result.cs.map(|f| f.value);
