@@ -3,12 +3,17 @@
 
 pub mod constants;
 pub mod ddl;
+pub mod dynamics;
 pub mod fluid;
+pub mod geometry;
 pub mod indices;
 pub mod mineral;
 pub mod numeric;
+pub mod oedometer;
 pub mod pairs;
 pub mod result;
+pub mod rng;
+pub mod sample;
 pub mod spec;
 pub mod table;
 pub mod theory;
@@ -23,15 +28,19 @@ pub use spec::{JobSpec, Model, SpecError};
 /// through `progress` and a stop when `cancel` is set.
 pub fn run(
     spec: &JobSpec,
-    progress: &mut dyn FnMut(&Progress),
+    progress: &mut (dyn FnMut(&Progress) + Send),
     cancel: &AtomicBool,
 ) -> Result<JobResult, RunError> {
     spec.validate()?;
-    let _ = (&progress, cancel);
     match spec.model {
         Model::Theory => Ok(theory::run(spec)),
-        Model::Dem => Err(RunError::Failed(
-            "the DEM model is not available yet in this build".into(),
-        )),
+        Model::Dem => match spec.solver.threads {
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(n as usize)
+                .build()
+                .map_err(|e| RunError::Failed(format!("thread pool: {e}")))?
+                .install(|| oedometer::run(spec, progress, cancel)),
+            None => oedometer::run(spec, progress, cancel),
+        },
     }
 }

@@ -157,8 +157,10 @@ pub struct SampleSpec {
     pub seed: u64,
     pub fabric: Fabric,
     pub lateral_boundary: LateralBoundary,
-    /// Void ratio of the loose generated sample before the first stage (random fabric).
-    pub initial_void_ratio: f64,
+    /// Void ratio of the generated sample before the first stage; `None` starts from the
+    /// theory model's void ratio at the first stage.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub initial_void_ratio: Option<f64>,
 }
 
 impl Default for SampleSpec {
@@ -168,7 +170,7 @@ impl Default for SampleSpec {
             seed: 1,
             fabric: Fabric::Random,
             lateral_boundary: LateralBoundary::Periodic,
-            initial_void_ratio: 8.0,
+            initial_void_ratio: None,
         }
     }
 }
@@ -405,13 +407,9 @@ impl JobSpec {
         }
         let s = &self.sample;
         count("/sample/particles", s.particles as u64, 1, 1_000_000)?;
-        range(
-            "/sample/initial_void_ratio",
-            s.initial_void_ratio,
-            0.5,
-            200.0,
-            "",
-        )?;
+        if let Some(e0) = s.initial_void_ratio {
+            range("/sample/initial_void_ratio", e0, 0.5, 200.0, "")?;
+        }
         let l = &self.loading;
         if l.stages_kpa.is_empty() {
             return Err(SpecError::new(

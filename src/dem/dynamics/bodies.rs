@@ -1,0 +1,116 @@
+//! The state of the assembly: plate segments (structure of arrays), bonds, the oedometer cell.
+
+use crate::dem::geometry::segment::{Segment, V2};
+use crate::dem::mineral::MineralKind;
+
+/// Rigid segments; a flexible plate is a chain of them joined by [`Bond`]s.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Bodies {
+    /// Centre, m.
+    pub pos: Vec<V2>,
+    /// Angle of the axis from +x, rad.
+    pub angle: Vec<f64>,
+    /// Velocity, m per (scaled) time unit.
+    pub vel: Vec<V2>,
+    pub omega: Vec<f64>,
+    /// Half length, m.
+    pub half_len: Vec<f64>,
+    /// Thickness, m.
+    pub thick: Vec<f64>,
+    pub mineral: Vec<MineralKind>,
+    /// Index of the plate this segment belongs to.
+    pub plate: Vec<u32>,
+    /// Strips per face for the double-layer integration.
+    pub strips: Vec<u32>,
+}
+
+impl Bodies {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        pos: V2,
+        angle: f64,
+        half_len: f64,
+        thick: f64,
+        mineral: MineralKind,
+        plate: u32,
+        strips: u32,
+    ) {
+        self.pos.push(pos);
+        self.angle.push(angle);
+        self.vel.push(V2::zeros());
+        self.omega.push(0.0);
+        self.half_len.push(half_len);
+        self.thick.push(thick);
+        self.mineral.push(mineral);
+        self.plate.push(plate);
+        self.strips.push(strips);
+    }
+
+    pub fn segment(&self, i: usize) -> Segment {
+        Segment::new(self.pos[i], self.angle[i], self.half_len[i], self.thick[i])
+    }
+
+    /// Solid area per unit depth of all segments, m².
+    pub fn solid_area(&self) -> f64 {
+        self.half_len
+            .iter()
+            .zip(&self.thick)
+            .map(|(a, t)| 2.0 * a * t)
+            .sum()
+    }
+}
+
+/// A joint between the +end of segment `a` and the −end of segment `b` of one flexible plate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bond {
+    pub a: u32,
+    pub b: u32,
+    /// Joint spring stiffness per unit depth, N/m².
+    pub k_axial: f64,
+    /// Rotational spring k_θ = E I / l per unit depth, N·m/m/rad.
+    pub k_bend: f64,
+}
+
+/// The oedometer cell: bottom platen at y = 0, top platen at y = `top`, lateral extent `width`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cell {
+    /// Width in x, m.
+    pub width: f64,
+    /// Periodic in x (else rigid frictionless walls at x = 0 and x = width).
+    pub periodic: bool,
+    /// Height of the top platen, m.
+    pub top: f64,
+    /// Velocity of the top platen.
+    pub top_vel: f64,
+}
+
+impl Cell {
+    /// Minimum-image vector from a to b.
+    #[inline]
+    pub fn delta(&self, a: V2, b: V2) -> V2 {
+        let mut d = b - a;
+        if self.periodic {
+            d.x -= self.width * (d.x / self.width).round();
+        }
+        d
+    }
+
+    /// Wrap a position into the periodic box.
+    #[inline]
+    pub fn wrap(&self, p: V2) -> V2 {
+        if self.periodic {
+            V2::new(p.x.rem_euclid(self.width), p.y)
+        } else {
+            p
+        }
+    }
+}

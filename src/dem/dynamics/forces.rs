@@ -1,0 +1,547 @@
+//! The interaction loop, YADE-style: geometry (which faces meet, at what gap) → physics (the pair
+//! table of the two minerals) → law (forces and torques).
+//!
+//! * Double layer + van der Waals by the strip rule: each face is cut into strips; each strip
+//!   casts a ray along its face normal and interacts with the first face it hits (nearer plates
+//!   screen farther ones), with half the strip force from each side so Newton's third law holds.
+//!   Platens (and side walls) act as mirror planes: a plate sees its own image at twice the gap.
+//! * Mechanical contact between the rounded-end rectangles: normal spring, no tension,
+//!   incremental tangential spring with Coulomb slip, history kept only while in contact.
+//! * Joint and bending springs of flexible plates.
+//!
+//! Per-body and per-pair work runs in parallel with rayon into fixed slots; the sums are then
+//! taken in slot order, so results do not depend on the thread count or schedule.
+
+use rayon::prelude::*;
+
+use super::bodies::{Bodies, Bond, Cell};
+use crate::dem::geometry::cells::CellGrid;
+use crate::dem::geometry::segment::{closest_points, cross, Facing, Segment, V2};
+use crate::dem::pairs::PairTables;
+
+/// Material and law parameters of the interaction loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceField {
+    /// Contact normal stiffness per unit depth, N/m².
+    pub k_n: f64,
+    /// Contact tangential stiffness, N/m².
+    pub k_s: f64,
+    /// Coulomb friction coefficient.
+    pub mu: f64,
+    /// Largest interaction cut-off over the pair tables, m.
+    pub h_cut: f64,
+    /// Neighbour-list skin, m.
+    pub skin: f64,
+    /// Time step of the (scaled) integration, for the tangential spring increment.
+    pub dt: f64,
+}
+
+/// Neighbour list: candidate pairs within cut-off + skin, per-pair friction history.
+#[derive(Debug, Clone, Default)]
+pub struct Interactions {
+    pub pairs: Vec<(u32, u32)>,
+    /// Tangential spring force of each pair (0 while out of contact), N/m.
+    pub tangential: Vec<f64>,
+    start: Vec<u32>,
+    nbr: Vec<u32>,
+    ref_pos: Vec<V2>,
+    ref_angle: Vec<f64>,
+    grid: CellGrid,
+    /// How many times the list was built.
+    pub builds: u64,
+}
+
+impl Interactions {
+    /// Rebuild when any segment end moved more than half the skin since the last build.
+    pub fn update(&mut self, bodies: &Bodies, cell: &Cell, ff: &ForceField) {
+        let n = bodies.len();
+        let stale = self.ref_pos.len() != n
+            || (0..n).any(|i| {
+                let d = cell.delta(self.ref_pos[i], bodies.pos[i]).norm()
+                    + bodies.half_len[i] * (bodies.angle[i] - self.ref_angle[i]).abs();
+                d > 0.5 * ff.skin
+            });
+        if stale {
+            self.build(bodies, cell, ff);
+        }
+    }
+
+    fn build(&mut self, bodies: &Bodies, cell: &Cell, ff: &ForceField) {
+        let n = bodies.len();
+        let segs: Vec<Segment> = (0..n).map(|i| bodies.segment(i)).collect();
+        let reach = ff.h_cut + ff.skin;
+        let longest = bodies.half_len.iter().cloned().fold(0.0, f64::max) * 2.0;
+        let cell_size = (reach + 0.25 * longest).max(reach);
+        let width = cell.periodic.then_some(cell.width);
+        let cand = self.grid.candidates(&segs, 0.5 * reach, cell_size, width);
+        let old_pairs = std::mem::take(&mut self.pairs);
+        let old_t = std::mem::take(&mut self.tangential);
+        let mut pairs = Vec::with_capacity(cand.len());
+        for &(i, j) in cand {
+            let (iu, ju) = (i as usize, j as usize);
+            if bodies.plate[iu] == bodies.plate[ju] {
+                continue;
+            }
+            let rel = cell.delta(bodies.pos[iu], bodies.pos[ju]);
+            let mut sj = segs[ju];
+            sj.center = segs[iu].center + rel;
+            let (pa, pb, _, _) = closest_points(&segs[iu], &sj);
+            let gap = (pb - pa).norm() - 0.5 * (segs[iu].thick + sj.thick);
+            if gap <= reach {
+                pairs.push((i, j));
+            }
+        }
+        self.tangential = pairs
+            .iter()
+            .map(|p| old_pairs.binary_search(p).map(|k| old_t[k]).unwrap_or(0.0))
+            .collect();
+        self.pairs = pairs;
+        let mut count = vec![0u32; n + 1];
+        for &(i, j) in &self.pairs {
+            count[i as usize + 1] += 1;
+            count[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            count[k + 1] += count[k];
+        }
+        let mut fill = count.clone();
+        self.nbr = vec![0; 2 * self.pairs.len()];
+        for &(i, j) in &self.pairs {
+            self.nbr[fill[i as usize] as usize] = j;
+            fill[i as usize] += 1;
+            self.nbr[fill[j as usize] as usize] = i;
+            fill[j as usize] += 1;
+        }
+        self.start = count;
+        self.ref_pos = bodies.pos.clone();
+        self.ref_angle = bodies.angle.clone();
+        self.builds += 1;
+    }
+
+    /// Neighbours of body i, in increasing index order.
+    pub fn neighbours(&self, i: usize) -> &[u32] {
+        &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}
+
+/// A force that body i's strips apply to another body.
+#[derive(Debug, Clone, Copy, Default)]
+struct Reaction {
+    j: u32,
+    f: V2,
+    torque: f64,
+    stiff: f64,
+}
+
+/// What one body's own pass produces.
+#[derive(Debug, Clone, Default)]
+struct BodyOut {
+    f: V2,
+    torque: f64,
+    stiff: f64,
+    rot_stiff: f64,
+    scale: f64,
+    top_f: f64,
+    top_stiff: f64,
+    partners: u32,
+    overlap: f64,
+    reactions: Vec<Reaction>,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct ContactOut {
+    /// Force on j (−f on i).
+    f: V2,
+    lever_i: V2,
+    lever_j: V2,
+    active: bool,
+    overlap_ratio: f64,
+}
+
+/// Where a strip's ray ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Target {
+    None,
+    Body(u32),
+    /// A wall by index: 0 bottom, 1 top, 2 left, 3 right.
+    Wall(u8),
+}
+
+/// Forces, torques and stiffnesses of one evaluation; scratch kept between steps.
+#[derive(Debug, Clone, Default)]
+pub struct Forces {
+    pub force: Vec<V2>,
+    pub torque: Vec<f64>,
+    /// Translational stiffness acting on each body, N/m² (for mass scaling).
+    pub stiff: Vec<f64>,
+    /// Rotational stiffness, N·m/m.
+    pub rot_stiff: Vec<f64>,
+    /// Sum of the magnitudes of the interaction forces on each body (unbalanced-force ratio).
+    pub scale: Vec<f64>,
+    /// Upward force of the plates on the top platen, N/m.
+    pub top_force: f64,
+    pub top_stiff: f64,
+    /// Force of the plates on the bottom platen, N/m.
+    pub bottom_force: f64,
+    /// Largest contact overlap / thinner thickness.
+    pub max_overlap_ratio: f64,
+    /// Interacting partners (bodies with a strip hit or a contact) per body.
+    pub partners: Vec<u32>,
+    /// Strip-ray evaluations and pair checks of this evaluation.
+    pub pair_evaluations: u64,
+    outs: Vec<BodyOut>,
+    contacts: Vec<ContactOut>,
+}
+
+impl Forces {
+    /// Evaluate every force on the assembly. Updates the friction history in `inter`.
+    pub fn compute(
+        &mut self,
+        bodies: &Bodies,
+        bonds: &[Bond],
+        cell: &Cell,
+        tables: &PairTables,
+        ff: &ForceField,
+        inter: &mut Interactions,
+    ) {
+        let n = bodies.len();
+        self.outs.resize_with(n, BodyOut::default);
+        let inter_ro: &Interactions = inter;
+        self.outs
+            .par_iter_mut()
+            .enumerate()
+            .for_each_init(Vec::new, |best, (i, out)| {
+                body_pass(i, bodies, cell, tables, ff, inter_ro, best, out);
+            });
+        self.contacts
+            .resize(inter.pairs.len(), ContactOut::default());
+        self.contacts
+            .par_iter_mut()
+            .zip(inter.tangential.par_iter_mut())
+            .zip(inter.pairs.par_iter())
+            .for_each(|((out, tang), &(i, j))| {
+                *out = contact(i as usize, j as usize, bodies, cell, ff, tang);
+            });
+        self.reduce(bodies, bonds, cell, inter, ff.k_n);
+    }
+
+    fn reduce(
+        &mut self,
+        bodies: &Bodies,
+        bonds: &[Bond],
+        cell: &Cell,
+        inter: &Interactions,
+        k_n: f64,
+    ) {
+        let n = bodies.len();
+        self.force.clear();
+        self.torque.clear();
+        self.stiff.clear();
+        self.rot_stiff.clear();
+        self.scale.clear();
+        self.partners.clear();
+        self.top_force = 0.0;
+        self.top_stiff = 0.0;
+        self.bottom_force = 0.0;
+        self.max_overlap_ratio = 0.0;
+        let mut evals = 0u64;
+        for o in &self.outs {
+            self.force.push(o.f);
+            self.torque.push(o.torque);
+            self.stiff.push(o.stiff);
+            self.rot_stiff.push(o.rot_stiff);
+            self.scale.push(o.scale);
+            self.partners.push(o.partners);
+            self.top_force += o.top_f;
+            self.top_stiff += o.top_stiff;
+            self.max_overlap_ratio = self.max_overlap_ratio.max(o.overlap);
+            evals += o.reactions.len() as u64;
+        }
+        for i in 0..n {
+            for r in &self.outs[i].reactions {
+                let j = r.j as usize;
+                self.force[j] += r.f;
+                self.torque[j] += r.torque;
+                self.stiff[j] += r.stiff;
+                self.rot_stiff[j] += r.stiff * bodies.half_len[j].powi(2) / 3.0;
+                self.scale[j] += r.f.norm();
+            }
+        }
+        for (k, c) in self.contacts.iter().enumerate() {
+            if !c.active {
+                continue;
+            }
+            let (i, j) = inter.pairs[k];
+            let (i, j) = (i as usize, j as usize);
+            self.force[i] -= c.f;
+            self.force[j] += c.f;
+            self.torque[i] -= cross(c.lever_i, c.f);
+            self.torque[j] += cross(c.lever_j, c.f);
+            let m = c.f.norm();
+            self.scale[i] += m;
+            self.scale[j] += m;
+            for (b, lever) in [(i, c.lever_i), (j, c.lever_j)] {
+                self.stiff[b] += k_n;
+                self.rot_stiff[b] += k_n * lever.norm_squared();
+            }
+            self.partners[i] += 1;
+            self.partners[j] += 1;
+            self.max_overlap_ratio = self.max_overlap_ratio.max(c.overlap_ratio);
+        }
+        for b in bonds {
+            let (a, c) = (b.a as usize, b.b as usize);
+            let (sa, sc) = (bodies.segment(a), bodies.segment(c));
+            let lever_a = sa.axis * sa.half_len;
+            let lever_c = -sc.axis * sc.half_len;
+            let pa = sa.center + lever_a;
+            let pc = sa.center + cell.delta(sa.center, sc.center) + lever_c;
+            let f = (pc - pa) * b.k_axial;
+            self.force[a] += f;
+            self.force[c] -= f;
+            self.torque[a] += cross(lever_a, f);
+            self.torque[c] -= cross(lever_c, f);
+            let dth = wrap_angle(bodies.angle[c] - bodies.angle[a]);
+            let m = b.k_bend * dth;
+            self.torque[a] += m;
+            self.torque[c] -= m;
+            for (k, half) in [(a, sa.half_len), (c, sc.half_len)] {
+                self.stiff[k] += b.k_axial;
+                self.rot_stiff[k] += b.k_bend + b.k_axial * half * half;
+            }
+        }
+        self.pair_evaluations = evals + inter.pairs.len() as u64;
+    }
+}
+
+/// Angle difference wrapped into (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let mut x = a % (2.0 * PI);
+    if x > PI {
+        x -= 2.0 * PI;
+    } else if x <= -PI {
+        x += 2.0 * PI;
+    }
+    x
+}
+
+/// Body i's own pass: its strips against neighbours and walls, and its wall contacts.
+#[allow(clippy::too_many_arguments)]
+fn body_pass(
+    i: usize,
+    bodies: &Bodies,
+    cell: &Cell,
+    tables: &PairTables,
+    ff: &ForceField,
+    inter: &Interactions,
+    best: &mut Vec<(f64, Target)>,
+    out: &mut BodyOut,
+) {
+    out.f = V2::zeros();
+    out.torque = 0.0;
+    out.stiff = 0.0;
+    out.rot_stiff = 0.0;
+    out.scale = 0.0;
+    out.top_f = 0.0;
+    out.top_stiff = 0.0;
+    out.partners = 0;
+    out.overlap = 0.0;
+    out.reactions.clear();
+    let si = bodies.segment(i);
+    let (u, nrm) = (si.axis, si.normal());
+    let a = si.half_len;
+    let k = bodies.strips[i] as usize;
+    let ds = 2.0 * a / k as f64;
+    best.clear();
+    best.resize(2 * k, (f64::INFINITY, Target::None));
+    let mi = bodies.mineral[i];
+    for &j in inter.neighbours(i) {
+        let ju = j as usize;
+        let rel = cell.delta(si.center, bodies.pos[ju]);
+        let mut sj = bodies.segment(ju);
+        sj.center = si.center + rel;
+        let floor = -0.5 * si.thick.min(sj.thick);
+        for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
+            let Some(f) = Facing::between(&si, &sj, rel, side) else {
+                continue;
+            };
+            let k_lo = (((f.xi_lo + a) / ds) - 0.5).ceil().max(0.0) as usize;
+            let k_hi = ((((f.xi_hi + a) / ds) - 0.5).floor() as i64).min(k as i64 - 1);
+            if k_hi < k_lo as i64 {
+                continue;
+            }
+            for s in k_lo..=k_hi as usize {
+                let xi = -a + (s as f64 + 0.5) * ds;
+                let lam = f.lambda0 + f.lambda1 * xi;
+                let slot = &mut best[side_idx * k + s];
+                if lam > floor && lam < slot.0 {
+                    *slot = (lam, Target::Body(j));
+                }
+            }
+        }
+    }
+    // Walls: bottom (y = 0), top (y = top) and, without periodicity, x = 0 and x = width.
+    for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
+        let d = nrm * side;
+        let base = si.center + nrm * (side * 0.5 * si.thick);
+        for s in 0..k {
+            let xi = -a + (s as f64 + 0.5) * ds;
+            let p = base + u * xi;
+            let slot = &mut best[side_idx * k + s];
+            let mut consider = |lam: f64, w: u8| {
+                if lam > -0.5 * si.thick && lam < slot.0 {
+                    *slot = (lam, Target::Wall(w));
+                }
+            };
+            if d.y < -1e-3 {
+                consider(-p.y / d.y, 0);
+            } else if d.y > 1e-3 {
+                consider((cell.top - p.y) / d.y, 1);
+            }
+            if !cell.periodic {
+                if d.x < -1e-3 {
+                    consider(-p.x / d.x, 2);
+                } else if d.x > 1e-3 {
+                    consider((cell.width - p.x) / d.x, 3);
+                }
+            }
+        }
+    }
+    let mut last_partner = u32::MAX;
+    for (idx, &(lam, target)) in best.iter().enumerate() {
+        let side = if idx < k { 1.0 } else { -1.0 };
+        let s = idx % k;
+        let d = nrm * side;
+        let xi = -a + (s as f64 + 0.5) * ds;
+        let lever = nrm * (side * 0.5 * si.thick) + u * xi;
+        match target {
+            Target::None => {}
+            Target::Body(j) => {
+                let ju = j as usize;
+                let t = tables.get(mi, bodies.mineral[ju]);
+                if lam >= t.h_cut {
+                    continue;
+                }
+                let (p, dp) = t.eval(lam);
+                let fm = 0.5 * p * ds;
+                let f = -d * fm;
+                out.f += f;
+                out.torque += cross(lever, f);
+                let kk = 0.5 * dp.abs() * ds;
+                out.stiff += kk;
+                out.rot_stiff += kk * lever.norm_squared();
+                out.scale += fm.abs();
+                let rel = cell.delta(si.center, bodies.pos[ju]);
+                let lever_j = lever + d * lam - rel;
+                out.reactions.push(Reaction {
+                    j,
+                    f: -f,
+                    torque: cross(lever_j, -f),
+                    stiff: kk,
+                });
+                if j != last_partner {
+                    out.partners += 1;
+                    last_partner = j;
+                }
+            }
+            Target::Wall(w) => {
+                let t = tables.get(mi, mi);
+                let h = 2.0 * lam;
+                if h >= t.h_cut {
+                    continue;
+                }
+                let (p, dp) = t.eval(h);
+                let wn = match w {
+                    0 => V2::new(0.0, -1.0),
+                    1 => V2::new(0.0, 1.0),
+                    2 => V2::new(-1.0, 0.0),
+                    _ => V2::new(1.0, 0.0),
+                };
+                let c = d.dot(&wn);
+                let f = -wn * (p * ds * c);
+                out.f += f;
+                out.torque += cross(lever, f);
+                let kk = 2.0 * dp.abs() * ds * c * c;
+                out.stiff += kk;
+                out.rot_stiff += kk * lever.norm_squared();
+                out.scale += f.norm();
+                if w == 1 {
+                    out.top_f -= f.y;
+                    out.top_stiff += kk;
+                }
+            }
+        }
+    }
+    // Mechanical contact of the rounded ends with the walls (frictionless).
+    let (e1, e2) = si.ends();
+    let half_t = 0.5 * si.thick;
+    for e in [e1, e2] {
+        let mut push = |delta: f64, wn: V2| {
+            if delta > 0.0 {
+                let f = -wn * (ff.k_n * delta);
+                let lever = e - si.center;
+                out.f += f;
+                out.torque += cross(lever, f);
+                out.stiff += ff.k_n;
+                out.rot_stiff += ff.k_n * lever.norm_squared();
+                out.scale += f.norm();
+                out.overlap = out.overlap.max(delta / si.thick);
+                if wn.y > 0.5 {
+                    out.top_f -= f.y;
+                    out.top_stiff += ff.k_n;
+                }
+            }
+        };
+        push(half_t - e.y, V2::new(0.0, -1.0));
+        push(e.y + half_t - cell.top, V2::new(0.0, 1.0));
+        if !cell.periodic {
+            push(half_t - e.x, V2::new(-1.0, 0.0));
+            push(e.x + half_t - cell.width, V2::new(1.0, 0.0));
+        }
+    }
+}
+
+/// Mechanical contact of pair (i, j) with Coulomb friction; updates the tangential history.
+fn contact(
+    i: usize,
+    j: usize,
+    bodies: &Bodies,
+    cell: &Cell,
+    ff: &ForceField,
+    tang: &mut f64,
+) -> ContactOut {
+    let si = bodies.segment(i);
+    let rel = cell.delta(si.center, bodies.pos[j]);
+    let mut sj = bodies.segment(j);
+    sj.center = si.center + rel;
+    let (pa, pb, _, _) = closest_points(&si, &sj);
+    let dvec = pb - pa;
+    let dist = dvec.norm();
+    let delta = 0.5 * (si.thick + sj.thick) - dist;
+    if delta <= 0.0 || dist == 0.0 {
+        *tang = 0.0;
+        return ContactOut::default();
+    }
+    let nhat = dvec / dist;
+    let that = V2::new(-nhat.y, nhat.x);
+    let point = 0.5 * (pa + pb);
+    let lever_i = point - si.center;
+    let lever_j = point - sj.center;
+    let vel_at = |v: V2, w: f64, r: V2| v + V2::new(-w * r.y, w * r.x);
+    let vrel = vel_at(bodies.vel[j], bodies.omega[j], lever_j)
+        - vel_at(bodies.vel[i], bodies.omega[i], lever_i);
+    let fn_ = ff.k_n * delta;
+    let mut fs = *tang - ff.k_s * vrel.dot(&that) * ff.dt;
+    let cap = ff.mu * fn_;
+    if fs.abs() > cap {
+        fs = cap.copysign(fs);
+    }
+    *tang = fs;
+    ContactOut {
+        f: nhat * fn_ + that * fs,
+        lever_i,
+        lever_j,
+        active: true,
+        overlap_ratio: delta / si.thick.min(sj.thick),
+    }
+}

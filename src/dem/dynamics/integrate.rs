@@ -1,0 +1,169 @@
+//! Quasi-static relaxation: explicit leapfrog with per-body density scaling, Cundall local
+//! damping or FIRE, and a displacement cap.
+//!
+//! Static equilibria do not depend on masses, so each body's mass is set every step from the
+//! stiffness acting on it, m_i = K_i (Δt / 2f)², putting every body at the same fraction f of
+//! its own stability limit with Δt = 1 (scaled time). Thin montmorillonite layers next to thick
+//! kaolinite then cost nothing extra.
+
+use super::bodies::{Bodies, Cell};
+use super::forces::Forces;
+use crate::dem::geometry::segment::V2;
+use crate::dem::spec::Scheme;
+
+/// Integrator settings and the FIRE state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Integrator {
+    pub scheme: Scheme,
+    /// Cundall damping coefficient α.
+    pub alpha: f64,
+    /// Fraction f of the critical step.
+    pub factor: f64,
+    /// Largest displacement of any point of a body per step, m.
+    pub cap: f64,
+    /// Stiffness floor for bodies with no interaction, N/m².
+    pub stiff_floor: f64,
+    /// Apply damping at all (off for the energy-conservation check).
+    pub damped: bool,
+    fire_dt: f64,
+    fire_a: f64,
+    fire_pos: u32,
+}
+
+/// FIRE constants (Bitzek et al. 2006).
+const FIRE_A0: f64 = 0.1;
+const FIRE_NMIN: u32 = 5;
+const FIRE_DT_MAX: f64 = 2.0;
+const FIRE_DT_MIN: f64 = 0.02;
+
+impl Integrator {
+    pub fn new(scheme: Scheme, alpha: f64, factor: f64, cap: f64, stiff_floor: f64) -> Self {
+        Integrator {
+            scheme,
+            alpha,
+            factor,
+            cap,
+            stiff_floor,
+            damped: true,
+            fire_dt: 1.0,
+            fire_a: FIRE_A0,
+            fire_pos: 0,
+        }
+    }
+
+    /// Mass of a body with stiffness k.
+    #[inline]
+    pub fn mass(&self, k: f64) -> f64 {
+        let c = 0.5 / self.factor;
+        k.max(self.stiff_floor) * c * c
+    }
+
+    /// Reset the FIRE state and all velocities (start of a stage).
+    pub fn reset(&mut self, bodies: &mut Bodies, cell: &mut Cell) {
+        self.fire_dt = 1.0;
+        self.fire_a = FIRE_A0;
+        self.fire_pos = 0;
+        bodies.vel.iter_mut().for_each(|v| *v = V2::zeros());
+        bodies.omega.iter_mut().for_each(|w| *w = 0.0);
+        cell.top_vel = 0.0;
+    }
+
+    /// Current time step in scaled units.
+    pub fn dt(&self) -> f64 {
+        match self.scheme {
+            Scheme::Fire => self.fire_dt,
+            Scheme::Cundall => 1.0,
+        }
+    }
+
+    fn damp(&self, f: f64, v: f64) -> f64 {
+        if self.damped && self.scheme == Scheme::Cundall {
+            f - self.alpha * f.abs() * v.signum() * (v != 0.0) as i32 as f64
+        } else {
+            f
+        }
+    }
+
+    /// Advance one step. `top_load` is the downward force on the top platen (σ·width, N/m),
+    /// or None to hold the platen fixed.
+    pub fn step(
+        &mut self,
+        bodies: &mut Bodies,
+        cell: &mut Cell,
+        forces: &Forces,
+        top_load: Option<f64>,
+    ) {
+        let n = bodies.len();
+        let top_net = top_load.map(|l| forces.top_force - l);
+        if self.scheme == Scheme::Fire && self.damped {
+            let mut power = 0.0;
+            for i in 0..n {
+                power += forces.force[i].dot(&bodies.vel[i]) + forces.torque[i] * bodies.omega[i];
+            }
+            if let Some(f) = top_net {
+                power += f * cell.top_vel;
+            }
+            if power > 0.0 {
+                let a = self.fire_a;
+                for i in 0..n {
+                    let f = forces.force[i];
+                    let fnorm = f.norm();
+                    if fnorm > 0.0 {
+                        bodies.vel[i] =
+                            bodies.vel[i] * (1.0 - a) + f * (a * bodies.vel[i].norm() / fnorm);
+                    }
+                    let t = forces.torque[i];
+                    if t != 0.0 {
+                        bodies.omega[i] =
+                            bodies.omega[i] * (1.0 - a) + t.signum() * a * bodies.omega[i].abs();
+                    }
+                }
+                if let Some(f) = top_net {
+                    cell.top_vel = cell.top_vel * (1.0 - a) + f.signum() * a * cell.top_vel.abs();
+                }
+                self.fire_pos += 1;
+                if self.fire_pos > FIRE_NMIN {
+                    self.fire_dt = (self.fire_dt * 1.1).min(FIRE_DT_MAX);
+                    self.fire_a *= 0.99;
+                }
+            } else {
+                self.fire_dt = (self.fire_dt * 0.5).max(FIRE_DT_MIN);
+                self.fire_a = FIRE_A0;
+                self.fire_pos = 0;
+                bodies.vel.iter_mut().for_each(|v| *v = V2::zeros());
+                bodies.omega.iter_mut().for_each(|w| *w = 0.0);
+                cell.top_vel = 0.0;
+            }
+        }
+        let dt = self.dt();
+        for i in 0..n {
+            let m = self.mass(forces.stiff[i]);
+            let inertia = self
+                .mass(forces.rot_stiff[i])
+                .max(m * bodies.half_len[i].powi(2) / 3.0);
+            let f = forces.force[i];
+            let mut v = bodies.vel[i];
+            v.x += self.damp(f.x, v.x) / m * dt;
+            v.y += self.damp(f.y, v.y) / m * dt;
+            let mut w =
+                bodies.omega[i] + self.damp(forces.torque[i], bodies.omega[i]) / inertia * dt;
+            let reach = v.norm() * dt + w.abs() * bodies.half_len[i] * dt;
+            if reach > self.cap {
+                let s = self.cap / reach;
+                v *= s;
+                w *= s;
+            }
+            bodies.vel[i] = v;
+            bodies.omega[i] = w;
+            bodies.pos[i] = cell.wrap(bodies.pos[i] + v * dt);
+            bodies.angle[i] += w * dt;
+        }
+        if let Some(f) = top_net {
+            let m = self.mass(forces.top_stiff);
+            let mut v = cell.top_vel + self.damp(f, cell.top_vel) / m * dt;
+            v = v.clamp(-self.cap / dt, self.cap / dt);
+            cell.top_vel = v;
+            cell.top += v * dt;
+        }
+    }
+}

@@ -1,0 +1,9 @@
+//! Bodies, the interaction loop and the quasi-static integrator.
+
+pub mod bodies;
+pub mod forces;
+pub mod integrate;
+
+pub use bodies::{Bodies, Bond, Cell};
+pub use forces::{ForceField, Forces, Interactions};
+pub use integrate::Integrator;

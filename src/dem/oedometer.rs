@@ -1,0 +1,307 @@
+//! The oedometer protocol: bottom platen fixed, top platen load-controlled to each stage stress,
+//! zero lateral strain; each stage relaxed to static equilibrium (physics.md §6), then the
+//! e–log σ' curve, Cc and Cs (§8).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use super::dynamics::{Bodies, Cell, ForceField, Forces, Integrator, Interactions};
+use super::mineral::MineralKind;
+use super::pairs::{self, Materials, PairTables};
+use super::result::{Branch, JobResult, Progress, RunError, StagePoint};
+use super::sample::{self, Sample};
+use super::spec::{JobSpec, Model};
+use super::theory;
+
+/// Steps between equilibrium checks.
+const CHECK_EVERY: u64 = 50;
+/// Steps between cancellation checks.
+const CANCEL_EVERY: u64 = 10;
+/// Window over which the change of e must stay below [`E_WINDOW_TOL`].
+const E_WINDOW: u64 = 500;
+const E_WINDOW_TOL: f64 = 1e-4;
+/// Platen stress tolerance (physics.md §6 (b)).
+const STRESS_TOL: f64 = 0.005;
+
+/// Everything the stepping loop works on.
+pub struct Scene {
+    pub bodies: Bodies,
+    pub bonds: Vec<super::dynamics::Bond>,
+    pub cell: Cell,
+    pub tables: PairTables,
+    pub ff: ForceField,
+    pub inter: Interactions,
+    pub forces: Forces,
+    pub integrator: Integrator,
+    pub solid_area: f64,
+}
+
+impl Scene {
+    /// Build the scene of a spec: tables for the mineral pairs present, the sample, the laws.
+    pub fn build(spec: &JobSpec) -> Result<(Scene, super::result::ParticleCounts), RunError> {
+        let mat = Materials::from_spec(spec);
+        let present = pairs::present(spec.mixture.montmorillonite_fraction);
+        let kinds: Vec<MineralKind> = MineralKind::ALL
+            .into_iter()
+            .filter(|k| present[*k as usize])
+            .collect();
+        let mut pair_list = Vec::new();
+        for (x, &a) in kinds.iter().enumerate() {
+            for &b in &kinds[x..] {
+                pair_list.push((a, b));
+            }
+        }
+        let tables = PairTables::build(&mat, &pair_list, pairs::cut_tolerance(spec));
+        let first_pa = spec.loading.stages_kpa[0] * 1e3;
+        let gap_of = |k: MineralKind| theory::loading_gap(tables.get(k, k), first_pa).gap;
+        let e0 = spec.sample.initial_void_ratio.unwrap_or_else(|| {
+            let e1 = theory::run(spec).curve[0].void_ratio;
+            (1.2 * e1).clamp(1.0, 60.0)
+        });
+        let Sample {
+            bodies,
+            bonds,
+            cell,
+            counts,
+        } = sample::generate(spec, &mat, e0, &gap_of).map_err(RunError::Failed)?;
+        let t_min = bodies.thick.iter().cloned().fold(f64::INFINITY, f64::min);
+        let l_max = bodies
+            .plate
+            .iter()
+            .zip(&bodies.half_len)
+            .map(|(_, a)| 2.0 * a)
+            .fold(0.0, f64::max)
+            .max(
+                kinds
+                    .iter()
+                    .map(|k| mat.mineral(*k).length)
+                    .fold(0.0, f64::max),
+            );
+        let s_max = spec.loading.stages_kpa.iter().cloned().fold(0.0, f64::max) * 1e3;
+        // Overlap at the largest expected contact force (the largest stress over a whole plate)
+        // stays within max_overlap_ratio of the thinnest plate.
+        let k_n = s_max * l_max / (spec.solver.max_overlap_ratio * t_min);
+        let h_cut = tables.max_cutoff();
+        let ff = ForceField {
+            k_n,
+            k_s: 0.5 * k_n,
+            mu: spec.solver.friction_coefficient,
+            h_cut,
+            skin: (0.2 * h_cut).max(2e-9),
+            dt: 1.0,
+        };
+        let integrator = Integrator::new(
+            spec.solver.scheme,
+            spec.solver.damping,
+            spec.solver.time_step_factor,
+            0.1 * t_min,
+            k_n * 1e-9,
+        );
+        let solid_area = bodies.solid_area();
+        Ok((
+            Scene {
+                bodies,
+                bonds,
+                cell,
+                tables,
+                ff,
+                inter: Interactions::default(),
+                forces: Forces::default(),
+                integrator,
+                solid_area,
+            },
+            counts,
+        ))
+    }
+
+    /// Void ratio of the cell, e = (A_cell − A_solid)/A_solid.
+    pub fn void_ratio(&self) -> f64 {
+        (self.cell.width * self.cell.top - self.solid_area) / self.solid_area
+    }
+
+    /// Evaluate forces at the current state.
+    pub fn evaluate(&mut self) {
+        self.inter.update(&self.bodies, &self.cell, &self.ff);
+        self.forces.compute(
+            &self.bodies,
+            &self.bonds,
+            &self.cell,
+            &self.tables,
+            &self.ff,
+            &mut self.inter,
+        );
+    }
+
+    /// One step: forces, then the integrator with the platen loaded by `stress` (Pa).
+    pub fn step(&mut self, stress: Option<f64>) {
+        self.evaluate();
+        let load = stress.map(|s| s * self.cell.width);
+        self.integrator
+            .step(&mut self.bodies, &mut self.cell, &self.forces, load);
+    }
+
+    /// Unbalanced-force ratio: Σ|F_i| (and the platen's) over Σ of interaction magnitudes.
+    pub fn unbalanced_ratio(&self, stress: f64) -> f64 {
+        let load = stress * self.cell.width;
+        let num: f64 = self.forces.force.iter().map(|f| f.norm()).sum::<f64>()
+            + (self.forces.top_force - load).abs();
+        let den: f64 = self.forces.scale.iter().sum::<f64>() + load;
+        if den > 0.0 {
+            num / den
+        } else {
+            0.0
+        }
+    }
+
+    /// Mean angle of the plates from the horizontal, degrees.
+    pub fn mean_orientation_deg(&self) -> f64 {
+        let n = self.bodies.len().max(1) as f64;
+        self.bodies
+            .angle
+            .iter()
+            .map(|a| {
+                let x = a.rem_euclid(std::f64::consts::PI);
+                x.min(std::f64::consts::PI - x).to_degrees()
+            })
+            .sum::<f64>()
+            / n
+    }
+}
+
+/// Run the DEM oedometer test.
+pub fn run(
+    spec: &JobSpec,
+    progress: &mut (dyn FnMut(&Progress) + Send),
+    cancel: &AtomicBool,
+) -> Result<JobResult, RunError> {
+    let start = Instant::now();
+    let (mut scene, counts) = Scene::build(spec)?;
+    let mut warnings = Vec::new();
+    for (k, n) in [
+        (MineralKind::Montmorillonite, counts.montmorillonite),
+        (MineralKind::Kaolinite, counts.kaolinite),
+    ] {
+        if n > 0 && n < 10 {
+            warnings.push(format!(
+                "only {n} {} plates: too few to represent that mineral; raise sample.particles",
+                k.name()
+            ));
+        }
+    }
+    let stages = theory::stages(spec);
+    let budget = spec.solver.max_steps_per_stage;
+    let tol = spec.solver.tolerance;
+    let mut curve = Vec::with_capacity(stages.len());
+    let mut segment_steps = 0u64;
+    let nbodies = scene.bodies.len() as u64;
+    for (si, &(stress_kpa, branch)) in stages.iter().enumerate() {
+        let stress = stress_kpa * 1e3;
+        scene.integrator.reset(&mut scene.bodies, &mut scene.cell);
+        let mut e_hist: Vec<f64> = Vec::new();
+        let mut steps = 0u64;
+        let mut ratio = f64::INFINITY;
+        let mut stress_err = f64::INFINITY;
+        let mut de = f64::INFINITY;
+        let mut converged = false;
+        let mut max_overlap: f64 = 0.0;
+        while steps < budget {
+            scene.step(Some(stress));
+            steps += 1;
+            max_overlap = max_overlap.max(scene.forces.max_overlap_ratio);
+            if steps % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
+                return Err(RunError::Cancelled);
+            }
+            if steps % CHECK_EVERY == 0 {
+                ratio = scene.unbalanced_ratio(stress);
+                stress_err = (scene.forces.top_force / scene.cell.width - stress).abs() / stress;
+                let e = scene.void_ratio();
+                if !e.is_finite() || !ratio.is_finite() {
+                    return Err(RunError::Failed(format!(
+                        "stage {} ({stress_kpa} kPa): the integration became unstable",
+                        si + 1
+                    )));
+                }
+                e_hist.push(e);
+                let back = (E_WINDOW / CHECK_EVERY) as usize;
+                de = if e_hist.len() > back {
+                    (e - e_hist[e_hist.len() - 1 - back]).abs()
+                } else {
+                    f64::INFINITY
+                };
+                if ratio < tol && stress_err < STRESS_TOL && de < E_WINDOW_TOL {
+                    converged = true;
+                    break;
+                }
+                if steps % (4 * CHECK_EVERY) == 0 {
+                    let frac = (si as f64 + steps as f64 / budget as f64) / stages.len() as f64;
+                    progress(&Progress {
+                        stage: si,
+                        stages: stages.len(),
+                        step: steps,
+                        void_ratio: e,
+                        unbalanced_ratio: ratio,
+                        fraction: frac.min(1.0),
+                    });
+                }
+            }
+        }
+        segment_steps += steps * nbodies;
+        let e = scene.void_ratio();
+        let reason = (!converged).then(|| {
+            let mut why = vec![format!("step budget of {budget} reached")];
+            if ratio >= tol {
+                why.push(format!("unbalanced-force ratio {ratio:.2e} ≥ {tol:.0e}"));
+            }
+            if stress_err >= STRESS_TOL {
+                why.push(format!("platen stress off by {:.2} %", 100.0 * stress_err));
+            }
+            if de >= E_WINDOW_TOL {
+                why.push(format!(
+                    "void ratio still changing ({de:.2e} per {E_WINDOW} steps)"
+                ));
+            }
+            why.join("; ")
+        });
+        if !converged {
+            warnings.push(format!(
+                "stage {} ({stress_kpa} kPa) did not converge",
+                si + 1
+            ));
+        }
+        let n = scene.bodies.len().max(1) as f64;
+        curve.push(StagePoint {
+            stress_kpa,
+            measured_stress_kpa: scene.forces.top_force / scene.cell.width / 1e3,
+            void_ratio: e,
+            branch,
+            converged,
+            reason,
+            steps,
+            unbalanced_ratio: if ratio.is_finite() { ratio } else { 0.0 },
+            max_overlap_ratio: max_overlap,
+            mean_orientation_deg: scene.mean_orientation_deg(),
+            coordination: scene.forces.partners.iter().map(|&p| p as f64).sum::<f64>() / n,
+            collapsed: false,
+        });
+        progress(&Progress {
+            stage: si,
+            stages: stages.len(),
+            step: steps,
+            void_ratio: e,
+            unbalanced_ratio: if ratio.is_finite() { ratio } else { 0.0 },
+            fraction: (si + 1) as f64 / stages.len() as f64,
+        });
+    }
+    let (cc, cs) = theory::indices_of(&curve);
+    let _ = Branch::Loading;
+    Ok(JobResult {
+        model: Model::Dem,
+        curve,
+        cc,
+        cs,
+        particles: counts,
+        segment_steps,
+        wall_time_s: start.elapsed().as_secs_f64(),
+        warnings,
+    })
+}
