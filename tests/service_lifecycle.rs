@@ -15,13 +15,9 @@ fn id_of(job: &Value) -> String {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn cancelling_a_running_job_takes_effect_within_a_second_and_frees_the_pool() {
-    let t = TestServer::start(|c| {
-        c.runner = slow_runner();
-        c.workers = 1;
-    })
-    .await;
-    let id = id_of(&t.submit(&slow_spec(1_000_000, 1)).await);
+async fn cancelling_a_running_dem_job_takes_effect_within_a_second_and_frees_the_pool() {
+    let t = TestServer::start(|c| c.workers = 1).await;
+    let id = id_of(&t.submit(&long_dem_spec()).await);
     t.wait_job(&id, |j| {
         j["status"] == "running" && j["progress"].as_f64().unwrap() > 0.0
     })
@@ -51,6 +47,33 @@ async fn cancelling_a_running_job_takes_effect_within_a_second_and_frees_the_poo
         "{m}"
     );
     assert!(m.contains("claydem_jobs_running 0"), "{m}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_dem_job_streams_progress_and_its_result_matches() {
+    let t = TestServer::start(|_| {}).await;
+    let id = id_of(&t.submit(&tiny_dem_spec(3)).await);
+    let events = t.events(&id, None, usize::MAX).await;
+    let (last, progress) = events.split_last().unwrap();
+    assert_eq!(last.event, "result", "{last:?}");
+    assert!(progress.len() >= 2, "{progress:?}");
+    let fractions: Vec<f64> = progress
+        .iter()
+        .map(|e| e.data["fraction"].as_f64().unwrap())
+        .collect();
+    assert!(fractions.windows(2).all(|w| w[0] <= w[1]), "{fractions:?}");
+    let result = t.get("/api/jobs/{id}/result", &[&id]).await;
+    assert_eq!(result.json, last.data);
+    assert_eq!(result.json["model"], "dem");
+    assert_eq!(result.json["curve"].as_array().unwrap().len(), 3);
+    let m = t.get("/metrics", &[]).await.text;
+    let rate: f64 = m
+        .lines()
+        .find_map(|l| l.strip_prefix("claydem_solver_segment_steps_per_second "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(rate > 0.0, "{m}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -11,7 +11,7 @@ use crate::dem::{self, JobResult, JobSpec, Progress, RunError};
 /// The function that computes one job: [`dem::run`] in production; tests may substitute a
 /// slower or failing one to exercise the queue deterministically.
 pub type Runner = Arc<
-    dyn Fn(&JobSpec, &mut dyn FnMut(&Progress), &AtomicBool) -> Result<JobResult, RunError>
+    dyn Fn(&JobSpec, &mut (dyn FnMut(&Progress) + Send), &AtomicBool) -> Result<JobResult, RunError>
         + Send
         + Sync,
 >;

@@ -396,7 +396,7 @@ pub fn assert_finite(v: &Value, what: &str) {
 pub fn slow_runner() -> Runner {
     Arc::new(
         |spec: &JobSpec,
-         progress: &mut dyn FnMut(&Progress),
+         progress: &mut (dyn FnMut(&Progress) + Send),
          cancel: &AtomicBool|
          -> Result<JobResult, RunError> {
             if spec.model == Model::Theory {
@@ -445,5 +445,25 @@ pub fn theory_spec(fraction: f64) -> Value {
         "model": "theory",
         "mixture": { "montmorillonite_fraction": fraction },
         "fluid": { "concentration_mol_per_l": 0.01 },
+    })
+}
+
+/// A real DEM spec small enough to finish in about a second: 10 plates, three stages, a
+/// step budget that ends each stage early.
+pub fn tiny_dem_spec(seed: u64) -> Value {
+    json!({
+        "model": "dem",
+        "sample": { "particles": 10, "seed": seed },
+        "loading": { "stages_kpa": [10, 100], "unloading_kpa": [50] },
+        "solver": { "max_steps_per_stage": 3000 },
+    })
+}
+
+/// A real DEM spec that runs for minutes (to be cancelled).
+pub fn long_dem_spec() -> Value {
+    json!({
+        "model": "dem",
+        "sample": { "particles": 20 },
+        "loading": { "stages_kpa": [10, 100], "unloading_kpa": [50] },
     })
 }
