@@ -26,6 +26,7 @@ security:
   - bearer: []
 tags:
   - name: jobs
+  - name: sweeps
   - name: service
   - name: page
 paths:
@@ -194,6 +195,127 @@ paths:
         '401': { $ref: '#/components/responses/Error' }
         '404': { $ref: '#/components/responses/Error' }
         '409': { $ref: '#/components/responses/Error' }
+  /api/sweeps:
+    post:
+      tags: [sweeps]
+      operationId: createSweep
+      summary: Run a base spec at several montmorillonite fractions and seeds.
+      description: |
+        Each (fraction, seed) run is an ordinary job: seeds are `base.sample.seed + 0..seeds`.
+        A run whose canonical spec already succeeded (or is queued or running) is reused, not
+        queued again. The queue must have room for all new runs (else 503).
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/SweepRequest' }
+      responses:
+        '201':
+          description: The sweep was created.
+          headers:
+            Location:
+              description: Path of the sweep, `/api/sweeps/{id}`.
+              schema: { type: string }
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Sweep' }
+        '400': { $ref: '#/components/responses/Error' }
+        '401': { $ref: '#/components/responses/Error' }
+        '413': { $ref: '#/components/responses/Error' }
+        '415': { $ref: '#/components/responses/Error' }
+        '422': { $ref: '#/components/responses/Error' }
+        '503': { $ref: '#/components/responses/QueueFull' }
+  /api/sweeps/{id}:
+    parameters:
+      - $ref: '#/components/parameters/SweepId'
+    get:
+      tags: [sweeps]
+      operationId: getSweep
+      summary: A sweep with its progress and table.
+      responses:
+        '200':
+          description: The sweep.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Sweep' }
+        '404': { $ref: '#/components/responses/Error' }
+  /api/sweeps/{id}/events:
+    parameters:
+      - $ref: '#/components/parameters/SweepId'
+      - name: Last-Event-ID
+        in: header
+        schema: { type: integer, minimum: 0 }
+    get:
+      tags: [sweeps]
+      operationId: getSweepEvents
+      summary: Server-sent events of a sweep.
+      description: |
+        `event: progress` (data `SweepProgressEvent`) whenever one of its runs advances, then
+        one `event: result` (data `Sweep`) when every run has finished, after which the stream
+        ends. Ids increase; `Last-Event-ID` resumes.
+      responses:
+        '200':
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema: { type: string }
+        '400': { $ref: '#/components/responses/Error' }
+        '404': { $ref: '#/components/responses/Error' }
+  /api/sweeps/{id}/table.csv:
+    parameters:
+      - $ref: '#/components/parameters/SweepId'
+    get:
+      tags: [sweeps]
+      operationId: getSweepTableCsv
+      summary: The sweep table as CSV.
+      description: |
+        Header `montmorillonite_fraction,runs,cc_mean,cc_std,cs_mean,cs_std,theory_cc,theory_cs`;
+        empty cells where a value is absent.
+      responses:
+        '200':
+          description: The table.
+          content:
+            text/csv:
+              schema: { type: string }
+        '404': { $ref: '#/components/responses/Error' }
+  /api/predict:
+    get:
+      tags: [sweeps]
+      operationId: predict
+      summary: Cc and Cs of a mixture from the finished runs, interpolation or theory.
+      description: |
+        The parameters describe a DEM spec (defaults elsewhere). Short names:
+        `montmorillonite_fraction` (required), `concentration_mol_per_l`, `valence`,
+        `temperature_k`, `relative_permittivity`, `boundary_condition`, `particles`, `fabric`;
+        any other spec field by its dotted path, e.g. `solver.max_steps_per_stage=5000`.
+        The answer's `source` is `dem` when finished DEM runs of exactly this spec exist (any
+        seed: mean, and the standard deviation as `spread`), `interpolated` (PCHIP through
+        the per-fraction means of the finished DEM runs of the same family — same spec but
+        fraction and seed — between the two fractions that bracket it, never outside their
+        values, never extrapolated), else `theory`. `refine=true` queues the DEM runs of this
+        spec with `seeds` seeds (default 1) that are neither done nor in flight and lists
+        their ids in `jobs`; it needs the token when the server has one. Bad parameters get
+        422 naming the parameter in `field`.
+      parameters:
+        - { name: montmorillonite_fraction, in: query, required: true, schema: { type: number, minimum: 0, maximum: 1 } }
+        - { name: concentration_mol_per_l, in: query, schema: { type: number } }
+        - { name: valence, in: query, schema: { type: integer } }
+        - { name: temperature_k, in: query, schema: { type: number } }
+        - { name: relative_permittivity, in: query, schema: { type: number } }
+        - { name: boundary_condition, in: query, schema: { enum: [constant_potential, constant_charge] } }
+        - { name: particles, in: query, schema: { type: integer } }
+        - { name: fabric, in: query, schema: { enum: [random, parallel] } }
+        - { name: refine, in: query, schema: { type: boolean, default: false } }
+        - { name: seeds, in: query, schema: { type: integer, minimum: 1, maximum: 20, default: 1 } }
+      responses:
+        '200':
+          description: The prediction.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Prediction' }
+        '401': { $ref: '#/components/responses/Error' }
+        '422': { $ref: '#/components/responses/Error' }
+        '503': { $ref: '#/components/responses/QueueFull' }
   /healthz:
     get:
       tags: [service]
@@ -273,6 +395,11 @@ components:
       schema: { type: string }
   parameters:
     JobId:
+      name: id
+      in: path
+      required: true
+      schema: { type: string, format: uuid }
+    SweepId:
       name: id
       in: path
       required: true
@@ -412,6 +539,125 @@ components:
         job: { type: string, format: uuid }
         status: { enum: [failed, cancelled] }
         error: { type: string }
+    MeanStd:
+      type: object
+      required: [mean, std, n]
+      additionalProperties: false
+      properties:
+        mean: { type: number }
+        std: { type: number, minimum: 0, description: Sample standard deviation (0 for one run). }
+        n: { type: integer, minimum: 1 }
+    TheoryIndices:
+      type: object
+      required: [cc, cs]
+      additionalProperties: false
+      properties:
+        cc: { type: [number, 'null'] }
+        cs: { type: [number, 'null'] }
+    SweepRequest:
+      type: object
+      required: [montmorillonite_fractions]
+      additionalProperties: false
+      properties:
+        base: { $ref: '#/components/schemas/JobSpec' }
+        montmorillonite_fractions:
+          type: array
+          minItems: 1
+          maxItems: 101
+          items: { type: number, minimum: 0, maximum: 1 }
+        seeds: { type: integer, minimum: 1, maximum: 20, default: 1 }
+    SweepRow:
+      type: object
+      required: [montmorillonite_fraction, runs, cc, cs, theory]
+      additionalProperties: false
+      properties:
+        montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
+        runs: { type: integer, minimum: 0, description: Succeeded runs at this fraction. }
+        cc:
+          oneOf:
+            - { $ref: '#/components/schemas/MeanStd' }
+            - { type: 'null' }
+        cs:
+          oneOf:
+            - { $ref: '#/components/schemas/MeanStd' }
+            - { type: 'null' }
+        theory: { $ref: '#/components/schemas/TheoryIndices' }
+    SweepRuns:
+      type: object
+      required: [total, distinct_jobs, finished, succeeded, failed, cancelled, deleted]
+      additionalProperties: false
+      properties:
+        total: { type: integer, minimum: 0 }
+        distinct_jobs: { type: integer, minimum: 0 }
+        finished: { type: integer, minimum: 0 }
+        succeeded: { type: integer, minimum: 0 }
+        failed: { type: integer, minimum: 0 }
+        cancelled: { type: integer, minimum: 0 }
+        deleted: { type: integer, minimum: 0 }
+    Sweep:
+      type: object
+      required: [id, created_at, status, progress, base, montmorillonite_fractions, seeds, runs, table, jobs]
+      additionalProperties: false
+      properties:
+        id: { type: string, format: uuid }
+        created_at: { type: string, format: date-time }
+        status: { enum: [running, finished] }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        base: { $ref: '#/components/schemas/JobSpec' }
+        montmorillonite_fractions: { type: array, items: { type: number } }
+        seeds: { type: integer, minimum: 1 }
+        runs: { $ref: '#/components/schemas/SweepRuns' }
+        table:
+          type: array
+          items: { $ref: '#/components/schemas/SweepRow' }
+        jobs:
+          type: array
+          items:
+            type: object
+            required: [id, montmorillonite_fraction, seed, status, cc, cs]
+            additionalProperties: false
+            properties:
+              id: { type: string, format: uuid }
+              montmorillonite_fraction: { type: number }
+              seed: { type: integer, minimum: 0 }
+              status: { enum: [queued, running, succeeded, failed, cancelled, deleted] }
+              cc: { type: [number, 'null'] }
+              cs: { type: [number, 'null'] }
+    SweepProgressEvent:
+      description: Data of a sweep's SSE `progress` event.
+      type: object
+      required: [sweep, status, progress, runs]
+      additionalProperties: false
+      properties:
+        sweep: { type: string, format: uuid }
+        status: { const: running }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        runs: { $ref: '#/components/schemas/SweepRuns' }
+    Prediction:
+      type: object
+      required: [montmorillonite_fraction, cc, cs, source, runs, spread, theory, jobs]
+      additionalProperties: false
+      properties:
+        montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
+        cc: { type: [number, 'null'] }
+        cs: { type: [number, 'null'] }
+        source: { enum: [dem, interpolated, theory] }
+        runs: { type: integer, minimum: 0, description: DEM runs the answer rests on. }
+        spread:
+          description: Standard deviation over seeds (dem) or the larger of the two neighbours' (interpolated); null for theory.
+          oneOf:
+            - type: object
+              required: [cc, cs]
+              additionalProperties: false
+              properties:
+                cc: { type: [number, 'null'] }
+                cs: { type: [number, 'null'] }
+            - { type: 'null' }
+        theory: { $ref: '#/components/schemas/TheoryIndices' }
+        jobs:
+          type: array
+          description: With refine=true, the DEM runs queued or already in flight.
+          items: { type: string, format: uuid }
     IndexFit:
       type: object
       description: Least-squares slope −Δe/Δlog10 σ' over a stress range.

@@ -46,12 +46,15 @@ impl Status {
     }
 }
 
-/// The family key of a spec: its canonical form without the seed (and the free-text name), so
-/// runs that differ only in their random sample group together for statistics.
+/// The family key of a spec: its canonical form without the seed, the montmorillonite
+/// fraction and the free-text name. Runs of one family at one fraction are repeats of the same
+/// computation on other random samples; across fractions they are what predictions
+/// interpolate between.
 pub fn family_hash(spec: &JobSpec) -> String {
     use sha2::Digest;
     let mut c = spec.canonical();
     c.sample.seed = 0;
+    c.mixture.montmorillonite_fraction = 0.0;
     c.name.clear();
     let json = serde_json::to_string(&c).expect("spec serializes");
     let digest = sha2::Sha256::digest(json.as_bytes());
@@ -269,8 +272,11 @@ mod tests {
     }
 
     #[test]
-    fn family_ignores_seed_and_name_only() {
-        let a = JobSpec::parse(r#"{"sample": {"seed": 1}, "name": "a"}"#).unwrap();
+    fn family_ignores_seed_fraction_and_name_only() {
+        let a = JobSpec::parse(
+            r#"{"sample": {"seed": 1}, "name": "a", "mixture": {"montmorillonite_fraction": 0.2}}"#,
+        )
+        .unwrap();
         let b = JobSpec::parse(r#"{"sample": {"seed": 2}, "name": "b"}"#).unwrap();
         let c = JobSpec::parse(r#"{"sample": {"seed": 2, "particles": 100}}"#).unwrap();
         assert_eq!(family_hash(&a), family_hash(&b));

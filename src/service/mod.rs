@@ -9,9 +9,12 @@ pub mod error;
 pub mod events;
 pub mod job;
 pub mod metrics;
+pub mod predict;
 pub mod queue;
 pub mod routes;
+pub mod stats;
 pub mod store;
+pub mod sweeps;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

@@ -155,6 +155,30 @@ impl Queue {
         Ok(())
     }
 
+    /// Store and queue several jobs, all or none: the queue must have room for every one.
+    pub fn submit_all(&self, jobs: &[JobRecord]) -> Result<(), SubmitError> {
+        if self.inner.shutting_down.load(Ordering::SeqCst) {
+            return Err(SubmitError::ShuttingDown);
+        }
+        let mut pending = lock(&self.inner.pending);
+        if pending.len() + jobs.len() > self.inner.capacity {
+            return Err(SubmitError::Full {
+                capacity: self.inner.capacity,
+            });
+        }
+        for job in jobs {
+            self.inner.store.insert(job).map_err(SubmitError::Store)?;
+        }
+        for job in jobs {
+            self.enqueue_locked(&mut pending, job);
+        }
+        drop(pending);
+        for _ in jobs {
+            self.spawn_tick();
+        }
+        Ok(())
+    }
+
     /// Queue jobs recovered from the store at startup, whatever the capacity: nothing that
     /// was accepted is dropped.
     pub fn restore(&self, jobs: &[JobRecord]) {

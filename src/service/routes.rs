@@ -19,8 +19,10 @@ use super::error::{ApiError, ApiResult};
 use super::events;
 use super::job::{now_ms, JobRecord, Status};
 use super::metrics::Gauges;
+use super::predict;
 use super::queue::{CancelOutcome, SubmitError};
 use super::store::StoreError;
+use super::sweeps;
 use super::AppState;
 use crate::dem::result::JobResult;
 use crate::dem::JobSpec;
@@ -65,6 +67,11 @@ routes! {
     get "/api/jobs/{id}/curve.csv" => get_curve_csv;
     get "/api/jobs/{id}/events" => job_events;
     post "/api/jobs/{id}/cancel" => cancel_job;
+    post "/api/sweeps" => sweeps::create;
+    get "/api/sweeps/{id}" => sweeps::get;
+    get "/api/sweeps/{id}/events" => sweeps::events;
+    get "/api/sweeps/{id}/table.csv" => sweeps::table_csv;
+    get "/api/predict" => predict::handler;
 }
 
 /// The application routes with their JSON fallbacks (no middleware).
@@ -123,7 +130,10 @@ fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
 
 /// The JSON body of a request: `application/json` required (415), size limited (413),
 /// well-formed (400).
-fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> ApiResult<Value> {
+pub(super) fn json_body(
+    headers: &HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> ApiResult<Value> {
     let content_type = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
@@ -149,7 +159,7 @@ fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> ApiRes
 }
 
 /// Check a spec against the server's configurable limits.
-fn check_limits(state: &AppState, spec: &JobSpec) -> ApiResult<()> {
+pub(super) fn check_limits(state: &AppState, spec: &JobSpec) -> ApiResult<()> {
     let l = state.limits;
     if spec.sample.particles > l.max_particles {
         return Err(ApiError::limit(
@@ -182,7 +192,7 @@ pub(super) fn spec_of(state: &AppState, value: Value) -> ApiResult<JobSpec> {
     Ok(spec)
 }
 
-fn job_location(id: &str) -> HeaderValue {
+pub(super) fn job_location(id: &str) -> HeaderValue {
     HeaderValue::from_str(&format!("/api/jobs/{id}")).expect("uuid is a valid header")
 }
 
@@ -300,7 +310,7 @@ async fn list_jobs(
 }
 
 /// The stored job `id`, or 404.
-async fn job_of(state: &AppState, id: String) -> ApiResult<JobRecord> {
+pub(super) async fn job_of(state: &AppState, id: String) -> ApiResult<JobRecord> {
     let key = id.clone();
     state
         .store

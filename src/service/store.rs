@@ -9,6 +9,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use rusqlite::{params, Connection, OptionalExtension, Row};
 
 use super::job::{JobRecord, Status};
+use super::stats::Run;
 
 /// Error of the store (SQLite or a corrupt row).
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +54,22 @@ CREATE TABLE IF NOT EXISTS jobs (
 CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs(status, seq);
 CREATE INDEX IF NOT EXISTS jobs_by_hash ON jobs(spec_hash, status);
 CREATE INDEX IF NOT EXISTS jobs_by_family ON jobs(family_hash, model, status, fraction);
+CREATE TABLE IF NOT EXISTS sweeps (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    created_ms INTEGER NOT NULL,
+    base TEXT NOT NULL,
+    fractions TEXT NOT NULL,
+    seeds INTEGER NOT NULL,
+    theory TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS sweep_jobs (
+    sweep_id TEXT NOT NULL,
+    job_id TEXT NOT NULL,
+    fraction REAL NOT NULL,
+    seed INTEGER NOT NULL,
+    PRIMARY KEY (sweep_id, job_id)
+);
 ";
 
 const COLUMNS: &str = "id, status, name, model, spec, spec_hash, family_hash, fraction, seed, \
@@ -85,6 +102,32 @@ fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
         cc: row.get(20)?,
         cs: row.get(21)?,
     })
+}
+
+/// A sweep: its canonical base spec, fractions and seed count, and the theory indices per
+/// fraction (JSON).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRecord {
+    pub id: String,
+    pub created_ms: i64,
+    pub base: String,
+    pub fractions: Vec<f64>,
+    pub seeds: u32,
+    pub theory: String,
+}
+
+/// What a sweep needs of one of its jobs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Member {
+    pub job_id: String,
+    pub fraction: f64,
+    pub seed: u64,
+    /// `None` when the job was deleted.
+    pub status: Option<Status>,
+    pub progress: f64,
+    pub event_seq: u64,
+    pub cc: Option<f64>,
+    pub cs: Option<f64>,
 }
 
 /// How a job ended, as written by [`Store::finish`].
@@ -346,6 +389,127 @@ impl Store {
         }
         tx.commit()?;
         Ok((keep, failed))
+    }
+
+    /// A queued or running job with this canonical spec hash.
+    pub fn active_with_hash(&self, hash: &str) -> StoreResult<Option<JobRecord>> {
+        Ok(self
+            .lock()
+            .query_row(
+                &format!(
+                    "SELECT {COLUMNS} FROM jobs WHERE spec_hash = ?1 \
+                     AND status IN ('queued', 'running') ORDER BY seq LIMIT 1"
+                ),
+                [hash],
+                record,
+            )
+            .optional()?)
+    }
+
+    /// Fraction, Cc and Cs of the succeeded DEM runs of a spec family.
+    pub fn family_runs(&self, family: &str) -> StoreResult<Vec<Run>> {
+        let conn = self.lock();
+        let mut stmt = conn.prepare_cached(
+            "SELECT fraction, cc, cs FROM jobs WHERE family_hash = ?1 AND model = 'dem' \
+             AND status = 'succeeded' ORDER BY fraction",
+        )?;
+        let rows = stmt
+            .query_map([family], |r| {
+                Ok(Run {
+                    fraction: r.get(0)?,
+                    cc: r.get(1)?,
+                    cs: r.get(2)?,
+                })
+            })?
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(rows)
+    }
+
+    /// Store a sweep and its member jobs (fraction, seed, job id).
+    pub fn insert_sweep(
+        &self,
+        sweep: &SweepRecord,
+        members: &[(f64, u64, String)],
+    ) -> StoreResult<()> {
+        let mut conn = self.lock();
+        let tx = conn.transaction()?;
+        tx.execute(
+            "INSERT INTO sweeps (id, created_ms, base, fractions, seeds, theory) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+            params![
+                sweep.id,
+                sweep.created_ms,
+                sweep.base,
+                serde_json::to_string(&sweep.fractions).expect("numbers serialize"),
+                sweep.seeds,
+                sweep.theory,
+            ],
+        )?;
+        for (fraction, seed, job) in members {
+            tx.execute(
+                "INSERT OR IGNORE INTO sweep_jobs (sweep_id, job_id, fraction, seed) \
+                 VALUES (?1, ?2, ?3, ?4)",
+                params![sweep.id, job, fraction, *seed as i64],
+            )?;
+        }
+        tx.commit()?;
+        Ok(())
+    }
+
+    pub fn get_sweep(&self, id: &str) -> StoreResult<Option<SweepRecord>> {
+        let row = self
+            .lock()
+            .query_row(
+                "SELECT id, created_ms, base, fractions, seeds, theory FROM sweeps WHERE id = ?1",
+                [id],
+                |r| {
+                    Ok((
+                        r.get::<_, String>(0)?,
+                        r.get::<_, i64>(1)?,
+                        r.get::<_, String>(2)?,
+                        r.get::<_, String>(3)?,
+                        r.get::<_, i64>(4)?,
+                        r.get::<_, String>(5)?,
+                    ))
+                },
+            )
+            .optional()?;
+        Ok(row.map(
+            |(id, created_ms, base, fractions, seeds, theory)| SweepRecord {
+                id,
+                created_ms,
+                base,
+                fractions: serde_json::from_str(&fractions).unwrap_or_default(),
+                seeds: seeds as u32,
+                theory,
+            },
+        ))
+    }
+
+    /// The jobs of a sweep, by fraction then seed.
+    pub fn sweep_members(&self, id: &str) -> StoreResult<Vec<Member>> {
+        let conn = self.lock();
+        let mut stmt = conn.prepare_cached(
+            "SELECT m.job_id, m.fraction, m.seed, j.status, j.progress, j.event_seq, j.cc, j.cs \
+             FROM sweep_jobs m LEFT JOIN jobs j ON j.id = m.job_id \
+             WHERE m.sweep_id = ?1 ORDER BY m.fraction, m.seed",
+        )?;
+        let rows = stmt
+            .query_map([id], |r| {
+                let status: Option<String> = r.get(3)?;
+                Ok(Member {
+                    job_id: r.get(0)?,
+                    fraction: r.get(1)?,
+                    seed: r.get::<_, i64>(2)? as u64,
+                    status: status.as_deref().and_then(Status::parse),
+                    progress: r.get::<_, Option<f64>>(4)?.unwrap_or(0.0),
+                    event_seq: r.get::<_, Option<i64>>(5)?.unwrap_or(0) as u64,
+                    cc: r.get(6)?,
+                    cs: r.get(7)?,
+                })
+            })?
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(rows)
     }
 
     /// Test helper and crash simulation: force a job's status.

@@ -289,9 +289,24 @@ impl TestServer {
 
     /// Read a job's event stream to its end (or `max` events).
     pub async fn events(&self, id: &str, last_event_id: Option<u64>, max: usize) -> Vec<Sse> {
+        self.stream("jobs", id, last_event_id, max).await
+    }
+
+    /// Read a sweep's event stream to its end (or `max` events).
+    pub async fn sweep_events(&self, id: &str, last_event_id: Option<u64>, max: usize) -> Vec<Sse> {
+        self.stream("sweeps", id, last_event_id, max).await
+    }
+
+    async fn stream(
+        &self,
+        kind: &str,
+        id: &str,
+        last_event_id: Option<u64>,
+        max: usize,
+    ) -> Vec<Sse> {
         let mut req = self
             .client
-            .get(format!("{}/api/jobs/{id}/events", self.base))
+            .get(format!("{}/api/{kind}/{id}/events", self.base))
             .header("accept", "text/event-stream");
         if let Some(l) = last_event_id {
             req = req.header("last-event-id", l.to_string());
@@ -319,7 +334,7 @@ impl TestServer {
             while let Some(end) = buf.find("\n\n") {
                 let block: String = buf.drain(..end + 2).collect();
                 if let Some(e) = Sse::parse(&block) {
-                    self.check_event(&e);
+                    self.check_event(kind, &e);
                     out.push(e);
                     if out.len() >= max {
                         break;
@@ -331,12 +346,14 @@ impl TestServer {
     }
 
     /// Check the data of an event against its documented schema.
-    pub fn check_event(&self, e: &Sse) {
-        let schema = match e.event.as_str() {
-            "progress" => "ProgressEvent",
-            "result" => "JobResult",
-            "error" => "ErrorEvent",
-            other => panic!("undocumented event {other:?}"),
+    pub fn check_event(&self, kind: &str, e: &Sse) {
+        let schema = match (kind, e.event.as_str()) {
+            ("jobs", "progress") => "ProgressEvent",
+            ("jobs", "result") => "JobResult",
+            ("jobs", "error") => "ErrorEvent",
+            ("sweeps", "progress") => "SweepProgressEvent",
+            ("sweeps", "result") => "Sweep",
+            (_, other) => panic!("undocumented {kind} event {other:?}"),
         };
         validate_named(&self.doc, schema, &e.data);
         assert_finite(&e.data, schema);
