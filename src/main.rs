@@ -34,6 +34,58 @@ enum Command {
     },
     /// Serve the HTTP API and the status page (see api/openapi.yaml).
     Serve(claydem::service::ServeArgs),
+    /// Predict Cc and Cs of a mixture: from a server's finished DEM runs (--server), else the
+    /// theory model locally. Prints the prediction JSON.
+    Predict(PredictArgs),
+    /// Run a spec at several montmorillonite fractions and seeds locally and print the table
+    /// fraction → Cc, Cs mean ± std beside the theory.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+struct PredictArgs {
+    /// Dry-mass fraction of montmorillonite, 0..=1.
+    #[arg(long)]
+    montmorillonite_fraction: f64,
+    /// Pore-fluid concentration, mol/L.
+    #[arg(long)]
+    concentration: Option<f64>,
+    /// Ion valence.
+    #[arg(long)]
+    valence: Option<u32>,
+    /// Temperature, K.
+    #[arg(long)]
+    temperature: Option<f64>,
+    /// Plates in the sample.
+    #[arg(long)]
+    particles: Option<u32>,
+    /// Base URL of a claydem server, e.g. http://127.0.0.1:8080.
+    #[arg(long, env = "CLAYDEM_SERVER")]
+    server: Option<String>,
+    /// Ask the server to queue the DEM runs of this spec.
+    #[arg(long)]
+    refine: bool,
+    /// Bearer token of the server (for --refine).
+    #[arg(long, env = "CLAYDEM_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Base job spec (JSON file, or - for stdin).
+    spec: PathBuf,
+    /// Montmorillonite fractions, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    fractions: Vec<f64>,
+    /// Seeds per fraction: the spec's seed, seed+1, ...
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    /// Print the table as CSV.
+    #[arg(long)]
+    csv: bool,
+    /// No progress bars on stderr.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -122,11 +174,165 @@ fn serve(args: claydem::service::ServeArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())
 }
 
+fn predict(a: PredictArgs) -> Result<(), String> {
+    let mut q = vec![(
+        "montmorillonite_fraction".to_string(),
+        a.montmorillonite_fraction.to_string(),
+    )];
+    let opt = |name: &str, v: Option<String>| v.map(|v| (name.to_string(), v));
+    q.extend(opt(
+        "concentration_mol_per_l",
+        a.concentration.map(|v| v.to_string()),
+    ));
+    q.extend(opt("valence", a.valence.map(|v| v.to_string())));
+    q.extend(opt("temperature_k", a.temperature.map(|v| v.to_string())));
+    q.extend(opt("particles", a.particles.map(|v| v.to_string())));
+    let Some(server) = a.server else {
+        if a.refine {
+            return Err("--refine needs --server".into());
+        }
+        let params = q.into_iter().collect();
+        let spec = claydem::service::predict::spec_from_params(&params, |_| Ok(()))
+            .map_err(|e| e.error)?;
+        let theory =
+            claydem::service::sweeps::theory_at(&spec, spec.mixture.montmorillonite_fraction);
+        let out = serde_json::json!({
+            "montmorillonite_fraction": spec.mixture.montmorillonite_fraction,
+            "cc": theory.cc,
+            "cs": theory.cs,
+            "source": "theory",
+            "runs": 0,
+            "spread": null,
+            "theory": theory,
+            "jobs": [],
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    };
+    if a.refine {
+        q.push(("refine".into(), "true".into()));
+    }
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    runtime.block_on(async move {
+        let url = format!("{}/api/predict", server.trim_end_matches('/'));
+        let mut req = reqwest::Client::new().get(&url).query(&q);
+        if let Some(t) = a.token {
+            req = req.bearer_auth(t);
+        }
+        let resp = req.send().await.map_err(|e| format!("{url}: {e}"))?;
+        let status = resp.status();
+        let body: serde_json::Value = resp.json().await.map_err(|e| format!("{url}: {e}"))?;
+        if !status.is_success() {
+            return Err(format!(
+                "{status}: {}",
+                body["error"].as_str().unwrap_or("request failed")
+            ));
+        }
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&body).map_err(|e| e.to_string())?
+        );
+        Ok(())
+    })
+}
+
+fn sweep(a: SweepArgs) -> Result<(), String> {
+    use claydem::service::{stats, sweeps};
+    use rayon::prelude::*;
+    let base = read_spec(&a.spec)?;
+    if let Some(f) = a.fractions.iter().find(|f| !(0.0..=1.0).contains(*f)) {
+        return Err(format!("--fractions: {f} is not a fraction from 0 to 1"));
+    }
+    if a.seeds == 0 {
+        return Err("--seeds must be at least 1".into());
+    }
+    let specs = sweeps::member_specs(&base, &a.fractions, a.seeds);
+    let bars = indicatif::MultiProgress::new();
+    if a.quiet {
+        bars.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let style =
+        indicatif::ProgressStyle::with_template("{prefix:>18} [{bar:30}] {percent:>3}% {msg}")
+            .expect("valid template")
+            .progress_chars("=> ");
+    let outcomes: Vec<(f64, u64, Result<dem::JobResult, dem::RunError>)> = specs
+        .par_iter()
+        .map(|spec| {
+            let bar = bars.add(indicatif::ProgressBar::new(1000));
+            bar.set_style(style.clone());
+            bar.set_prefix(format!(
+                "w={} seed={}",
+                spec.mixture.montmorillonite_fraction, spec.sample.seed
+            ));
+            let cancel = AtomicBool::new(false);
+            let mut on_progress = |p: &dem::Progress| {
+                bar.set_position((p.fraction * 1000.0) as u64);
+                bar.set_message(format!("stage {}/{}", p.stage + 1, p.stages));
+            };
+            let r = dem::run(spec, &mut on_progress, &cancel);
+            bar.finish_with_message(match &r {
+                Ok(_) => "done".to_string(),
+                Err(e) => format!("failed: {e}"),
+            });
+            (spec.mixture.montmorillonite_fraction, spec.sample.seed, r)
+        })
+        .collect();
+    let mut runs = Vec::new();
+    for (fraction, seed, r) in &outcomes {
+        match r {
+            Ok(res) => runs.push(stats::Run {
+                fraction: *fraction,
+                cc: res.cc.map(|f| f.value),
+                cs: res.cs.map(|f| f.value),
+            }),
+            Err(e) => eprintln!("warning: fraction {fraction} seed {seed}: {e}"),
+        }
+    }
+    let theory: Vec<_> = a
+        .fractions
+        .iter()
+        .map(|&f| sweeps::theory_at(&base, f))
+        .collect();
+    let rows = stats::table(&a.fractions, &runs, &theory);
+    if a.csv {
+        print!("{}", stats::table_csv(&rows));
+        return Ok(());
+    }
+    let pm = |m: Option<stats::MeanStd>| {
+        m.map_or("-".to_string(), |m| format!("{:.4} ± {:.4}", m.mean, m.std))
+    };
+    let num = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    println!(
+        "{:>9} {:>4} {:>18} {:>18} {:>10} {:>10}",
+        "fraction", "runs", "Cc", "Cs", "theory Cc", "theory Cs"
+    );
+    for r in &rows {
+        println!(
+            "{:>9} {:>4} {:>18} {:>18} {:>10} {:>10}",
+            r.montmorillonite_fraction,
+            r.runs,
+            pm(r.cc),
+            pm(r.cs),
+            num(r.theory.cc),
+            num(r.theory.cs)
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Run { spec, model, quiet } => run(spec, model, quiet),
         Command::Serve(args) => serve(args),
+        Command::Predict(args) => predict(args),
+        Command::Sweep(args) => sweep(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -118,3 +118,102 @@ fn a_public_address_without_a_token_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("requires a token"), "{err}");
 }
+
+#[test]
+fn predict_without_a_server_answers_with_the_theory() {
+    let out = Command::new(BIN)
+        .args([
+            "predict",
+            "--montmorillonite-fraction",
+            "0.3",
+            "--concentration",
+            "0.01",
+        ])
+        .env_remove("CLAYDEM_SERVER")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(p["source"], "theory");
+    assert_eq!(p["cc"], p["theory"]["cc"]);
+    assert!(p["cc"].as_f64().unwrap() > 0.0);
+    let bad = Command::new(BIN)
+        .args(["predict", "--montmorillonite-fraction", "1.5"])
+        .env_remove("CLAYDEM_SERVER")
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+}
+
+#[tokio::test]
+async fn predict_asks_the_server_when_given_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("p.db");
+    let (mut child, url) = spawn(
+        &["--addr", "127.0.0.1:0", "--db", db.to_str().unwrap()],
+        &[],
+    );
+    let out = tokio::task::spawn_blocking(move || {
+        Command::new(BIN)
+            .args([
+                "predict",
+                "--montmorillonite-fraction",
+                "0.4",
+                "--server",
+                &url,
+            ])
+            .output()
+            .unwrap()
+    })
+    .await
+    .unwrap();
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let _ = child.wait();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(p["source"], "theory");
+    assert_eq!(p["montmorillonite_fraction"], 0.4);
+}
+
+#[test]
+fn sweep_prints_the_table_as_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.json");
+    std::fs::write(&spec, r#"{"model": "theory"}"#).unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "sweep",
+            spec.to_str().unwrap(),
+            "--fractions",
+            "0,0.5,1",
+            "--seeds",
+            "2",
+            "--csv",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 4, "{text}");
+    assert!(lines[0].starts_with("montmorillonite_fraction,runs,cc_mean,cc_std"));
+    let row: Vec<&str> = lines[2].split(',').collect();
+    assert_eq!(row[0], "0.5");
+    assert_eq!(row[1], "2");
+    assert_eq!(row[2], row[6], "theory runs: the mean is the theory's Cc");
+}
