@@ -81,22 +81,14 @@ fn plate_kind(kind: MineralKind, m: &Mineral, kappa: f64, strips: Option<u32>) -
     }
 }
 
-fn add_plate(
-    b: &mut Bodies,
-    bonds: &mut Vec<Bond>,
-    pk: &PlateKind,
-    plate: u32,
-    c: V2,
-    angle: f64,
-    cell: &Cell,
-) {
+fn add_plate(b: &mut Bodies, bonds: &mut Vec<Bond>, pk: &PlateKind, plate: u32, c: V2, angle: f64) {
     let l = pk.length / pk.segments as f64;
     let u = V2::new(angle.cos(), angle.sin());
     let first = b.len() as u32;
     for s in 0..pk.segments {
         let off = (s as f64 + 0.5) * l - 0.5 * pk.length;
         b.push(
-            cell.wrap(c + u * off),
+            c + u * off,
             angle,
             0.5 * l,
             pk.thick,
@@ -181,7 +173,6 @@ pub fn generate(
                     p as u32,
                     V2::new(0.5 * width, y),
                     0.0,
-                    &cell,
                 );
                 y += 0.5 * pk.thick;
                 prev_gap = Some(g);
@@ -238,23 +229,18 @@ pub fn generate(
                     };
                     let y = half_h + H_MIN + rng.uniform() * (cell.top - 2.0 * (half_h + H_MIN));
                     let cand = Segment::new(V2::new(x, y), angle, 0.5 * pk.length, pk.thick);
+                    let images: &[i32] = if periodic { &[-1, 0, 1] } else { &[0] };
                     let clear = placed.iter().all(|(s, _)| {
-                        let mut o = *s;
-                        o.center = cand.center + cell.delta(cand.center, s.center);
-                        let (a, b, _, _) = closest_points(&cand, &o);
-                        (b - a).norm() >= 0.5 * (cand.thick + o.thick) + H_MIN
+                        images.iter().all(|&k| {
+                            let mut o = *s;
+                            o.center = cell.image(s.center, k);
+                            let (a, b, _, _) = closest_points(&cand, &o);
+                            (b - a).norm() >= 0.5 * (cand.thick + o.thick) + H_MIN
+                        })
                     });
                     if clear {
                         placed.push((cand, k));
-                        add_plate(
-                            &mut bodies,
-                            &mut bonds,
-                            pk,
-                            p as u32,
-                            cand.center,
-                            angle,
-                            &cell,
-                        );
+                        add_plate(&mut bodies, &mut bonds, pk, p as u32, cand.center, angle);
                         break;
                     }
                 }

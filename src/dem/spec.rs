@@ -223,7 +223,7 @@ impl Default for SolverSpec {
             scheme: Scheme::Fire,
             damping: 0.7,
             tolerance: 1e-4,
-            max_steps_per_stage: 200_000,
+            max_steps_per_stage: 20_000,
             time_step_factor: 0.2,
             strips_per_face: None,
             friction_coefficient: 0.3,

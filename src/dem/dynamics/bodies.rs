@@ -94,7 +94,13 @@ pub struct Cell {
 }
 
 impl Cell {
-    /// Minimum-image vector from a to b.
+    /// Position p seen through periodic image k (shifted by k·width in x).
+    #[inline]
+    pub fn image(&self, p: V2, k: i32) -> V2 {
+        V2::new(p.x + k as f64 * self.width, p.y)
+    }
+
+    /// Minimum-image vector from a to b (positions are not wrapped into the box).
     #[inline]
     pub fn delta(&self, a: V2, b: V2) -> V2 {
         let mut d = b - a;
@@ -102,15 +108,5 @@ impl Cell {
             d.x -= self.width * (d.x / self.width).round();
         }
         d
-    }
-
-    /// Wrap a position into the periodic box.
-    #[inline]
-    pub fn wrap(&self, p: V2) -> V2 {
-        if self.periodic {
-            V2::new(p.x.rem_euclid(self.width), p.y)
-        } else {
-            p
-        }
     }
 }

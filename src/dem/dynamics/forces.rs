@@ -37,13 +37,17 @@ pub struct ForceField {
 }
 
 /// Neighbour list: candidate pairs within cut-off + skin, per-pair friction history.
+///
+/// Positions are not wrapped into the periodic box; a pair is (i, j, k) where k is the periodic
+/// image of j (shifted by k·width) that meets i. Plates longer than half the box can meet two
+/// images of one neighbour: each is its own pair.
 #[derive(Debug, Clone, Default)]
 pub struct Interactions {
-    pub pairs: Vec<(u32, u32)>,
+    pub pairs: Vec<(u32, u32, i32)>,
     /// Tangential spring force of each pair (0 while out of contact), N/m.
     pub tangential: Vec<f64>,
     start: Vec<u32>,
-    nbr: Vec<u32>,
+    nbr: Vec<(u32, i32)>,
     ref_pos: Vec<V2>,
     ref_angle: Vec<f64>,
     grid: CellGrid,
@@ -57,7 +61,7 @@ impl Interactions {
         let n = bodies.len();
         let stale = self.ref_pos.len() != n
             || (0..n).any(|i| {
-                let d = cell.delta(self.ref_pos[i], bodies.pos[i]).norm()
+                let d = (bodies.pos[i] - self.ref_pos[i]).norm()
                     + bodies.half_len[i] * (bodies.angle[i] - self.ref_angle[i]).abs();
                 d > 0.5 * ff.skin
             });
@@ -82,13 +86,21 @@ impl Interactions {
             if bodies.plate[iu] == bodies.plate[ju] {
                 continue;
             }
-            let rel = cell.delta(bodies.pos[iu], bodies.pos[ju]);
-            let mut sj = segs[ju];
-            sj.center = segs[iu].center + rel;
-            let (pa, pb, _, _) = closest_points(&segs[iu], &sj);
-            let gap = (pb - pa).norm() - 0.5 * (segs[iu].thick + sj.thick);
-            if gap <= reach {
-                pairs.push((i, j));
+            let images: &[i32] = if cell.periodic { &[-1, 0, 1] } else { &[0] };
+            let k0 = if cell.periodic {
+                ((bodies.pos[iu].x - bodies.pos[ju].x) / cell.width).round() as i32
+            } else {
+                0
+            };
+            for &dk in images {
+                let k = k0 + dk;
+                let mut sj = segs[ju];
+                sj.center = cell.image(bodies.pos[ju], k);
+                let (pa, pb, _, _) = closest_points(&segs[iu], &sj);
+                let gap = (pb - pa).norm() - 0.5 * (segs[iu].thick + sj.thick);
+                if gap <= reach {
+                    pairs.push((i, j, k));
+                }
             }
         }
         self.tangential = pairs
@@ -97,7 +109,7 @@ impl Interactions {
             .collect();
         self.pairs = pairs;
         let mut count = vec![0u32; n + 1];
-        for &(i, j) in &self.pairs {
+        for &(i, j, _) in &self.pairs {
             count[i as usize + 1] += 1;
             count[j as usize + 1] += 1;
         }
@@ -105,11 +117,11 @@ impl Interactions {
             count[k + 1] += count[k];
         }
         let mut fill = count.clone();
-        self.nbr = vec![0; 2 * self.pairs.len()];
-        for &(i, j) in &self.pairs {
-            self.nbr[fill[i as usize] as usize] = j;
+        self.nbr = vec![(0, 0); 2 * self.pairs.len()];
+        for &(i, j, k) in &self.pairs {
+            self.nbr[fill[i as usize] as usize] = (j, k);
             fill[i as usize] += 1;
-            self.nbr[fill[j as usize] as usize] = i;
+            self.nbr[fill[j as usize] as usize] = (i, -k);
             fill[j as usize] += 1;
         }
         self.start = count;
@@ -118,8 +130,8 @@ impl Interactions {
         self.builds += 1;
     }
 
-    /// Neighbours of body i, in increasing index order.
-    pub fn neighbours(&self, i: usize) -> &[u32] {
+    /// Neighbours of body i with the image of each, in increasing index order.
+    pub fn neighbours(&self, i: usize) -> &[(u32, i32)] {
         &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
     }
 }
@@ -162,7 +174,8 @@ struct ContactOut {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Target {
     None,
-    Body(u32),
+    /// A body and its periodic image.
+    Body(u32, i32),
     /// A wall by index: 0 bottom, 1 top, 2 left, 3 right.
     Wall(u8),
 }
@@ -219,20 +232,13 @@ impl Forces {
             .par_iter_mut()
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
-            .for_each(|((out, tang), &(i, j))| {
-                *out = contact(i as usize, j as usize, bodies, cell, ff, tang);
+            .for_each(|((out, tang), &(i, j, k))| {
+                *out = contact(i as usize, j as usize, k, bodies, cell, ff, tang);
             });
-        self.reduce(bodies, bonds, cell, inter, ff.k_n);
+        self.reduce(bodies, bonds, inter, ff.k_n);
     }
 
-    fn reduce(
-        &mut self,
-        bodies: &Bodies,
-        bonds: &[Bond],
-        cell: &Cell,
-        inter: &Interactions,
-        k_n: f64,
-    ) {
+    fn reduce(&mut self, bodies: &Bodies, bonds: &[Bond], inter: &Interactions, k_n: f64) {
         let n = bodies.len();
         self.force.clear();
         self.torque.clear();
@@ -271,7 +277,7 @@ impl Forces {
             if !c.active {
                 continue;
             }
-            let (i, j) = inter.pairs[k];
+            let (i, j, _) = inter.pairs[k];
             let (i, j) = (i as usize, j as usize);
             self.force[i] -= c.f;
             self.force[j] += c.f;
@@ -294,7 +300,7 @@ impl Forces {
             let lever_a = sa.axis * sa.half_len;
             let lever_c = -sc.axis * sc.half_len;
             let pa = sa.center + lever_a;
-            let pc = sa.center + cell.delta(sa.center, sc.center) + lever_c;
+            let pc = sc.center + lever_c;
             let f = (pc - pa) * b.k_axial;
             self.force[a] += f;
             self.force[c] -= f;
@@ -355,9 +361,9 @@ fn body_pass(
     best.clear();
     best.resize(2 * k, (f64::INFINITY, Target::None));
     let mi = bodies.mineral[i];
-    for &j in inter.neighbours(i) {
+    for &(j, img) in inter.neighbours(i) {
         let ju = j as usize;
-        let rel = cell.delta(si.center, bodies.pos[ju]);
+        let rel = cell.image(bodies.pos[ju], img) - si.center;
         let mut sj = bodies.segment(ju);
         sj.center = si.center + rel;
         let floor = -0.5 * si.thick.min(sj.thick);
@@ -375,7 +381,7 @@ fn body_pass(
                 let lam = f.lambda0 + f.lambda1 * xi;
                 let slot = &mut best[side_idx * k + s];
                 if lam > floor && lam < slot.0 {
-                    *slot = (lam, Target::Body(j));
+                    *slot = (lam, Target::Body(j, img));
                 }
             }
         }
@@ -416,7 +422,7 @@ fn body_pass(
         let lever = nrm * (side * 0.5 * si.thick) + u * xi;
         match target {
             Target::None => {}
-            Target::Body(j) => {
+            Target::Body(j, img) => {
                 let ju = j as usize;
                 let t = tables.get(mi, bodies.mineral[ju]);
                 if lam >= t.h_cut {
@@ -431,7 +437,7 @@ fn body_pass(
                 out.stiff += kk;
                 out.rot_stiff += kk * lever.norm_squared();
                 out.scale += fm.abs();
-                let rel = cell.delta(si.center, bodies.pos[ju]);
+                let rel = cell.image(bodies.pos[ju], img) - si.center;
                 let lever_j = lever + d * lam - rel;
                 out.reactions.push(Reaction {
                     j,
@@ -505,15 +511,15 @@ fn body_pass(
 fn contact(
     i: usize,
     j: usize,
+    img: i32,
     bodies: &Bodies,
     cell: &Cell,
     ff: &ForceField,
     tang: &mut f64,
 ) -> ContactOut {
     let si = bodies.segment(i);
-    let rel = cell.delta(si.center, bodies.pos[j]);
     let mut sj = bodies.segment(j);
-    sj.center = si.center + rel;
+    sj.center = cell.image(bodies.pos[j], img);
     let (pa, pb, _, _) = closest_points(&si, &sj);
     let dvec = pb - pa;
     let dist = dvec.norm();

@@ -12,7 +12,7 @@ use crate::dem::geometry::segment::V2;
 use crate::dem::spec::Scheme;
 
 /// Integrator settings and the FIRE state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Integrator {
     pub scheme: Scheme,
     /// Cundall damping coefficient α.
@@ -28,7 +28,16 @@ pub struct Integrator {
     fire_dt: f64,
     fire_a: f64,
     fire_pos: u32,
+    /// Effective translational / rotational stiffness per body and of the platen: the current
+    /// stiffness, or the previous value decayed by [`STIFF_DECAY`] per step if that is larger,
+    /// so masses rise at once when a contact forms but fall only slowly.
+    kt: Vec<f64>,
+    kr: Vec<f64>,
+    ktop: f64,
 }
+
+/// Per-step decay of the effective stiffness.
+const STIFF_DECAY: f64 = 0.99;
 
 /// FIRE constants (Bitzek et al. 2006).
 const FIRE_A0: f64 = 0.1;
@@ -48,6 +57,9 @@ impl Integrator {
             fire_dt: 1.0,
             fire_a: FIRE_A0,
             fire_pos: 0,
+            kt: Vec::new(),
+            kr: Vec::new(),
+            ktop: 0.0,
         }
     }
 
@@ -155,11 +167,16 @@ impl Integrator {
             }
             bodies.vel[i] = v;
             bodies.omega[i] = w;
-            bodies.pos[i] = cell.wrap(bodies.pos[i] + v * dt);
+            bodies.pos[i] += v * dt;
             bodies.angle[i] += w * dt;
         }
         if let Some(f) = top_net {
-            let m = self.mass(forces.top_stiff);
+            let k0 = self.ktop;
+            self.ktop = forces.top_stiff.max(STIFF_DECAY * k0);
+            if self.ktop > k0 && k0 > 0.0 {
+                cell.top_vel *= k0 / self.ktop;
+            }
+            let m = self.mass(self.ktop);
             let mut v = cell.top_vel + self.damp(f, cell.top_vel) / m * dt;
             v = v.clamp(-self.cap / dt, self.cap / dt);
             cell.top_vel = v;

@@ -1,0 +1,247 @@
+//! DEM checks of issue 3 against independent values: the pressure tables and the theory model.
+
+use std::sync::atomic::AtomicBool;
+
+use claydem::dem::dynamics::{Bodies, Cell, ForceField, Forces, Interactions};
+use claydem::dem::geometry::segment::{cross, V2};
+use claydem::dem::mineral::MineralKind;
+use claydem::dem::pairs::{Materials, PairTables};
+use claydem::dem::spec::{BoundaryCondition, Fabric, JobSpec, Model};
+use claydem::dem::{self, JobResult};
+
+const M: MineralKind = MineralKind::Montmorillonite;
+
+fn run(spec: &JobSpec) -> JobResult {
+    dem::run(spec, &mut |_| {}, &AtomicBool::new(false)).expect("run succeeds")
+}
+
+/// Two montmorillonite plates far from the platens, in a wide non-periodic cell.
+fn two_plates(angle_b: f64, offset: V2) -> (Bodies, Cell, PairTables, ForceField) {
+    let spec = JobSpec::default();
+    let mat = Materials::from_spec(&spec);
+    let tables = PairTables::build(&mat, &[(M, M)], 1.0);
+    let t = mat.mineral(M).particle_thickness();
+    let mut b = Bodies::default();
+    let c = V2::new(2e-6, 2e-6);
+    b.push(c, 0.0, 100e-9, t, M, 0, 80);
+    b.push(c + offset, angle_b, 100e-9, t, M, 1, 80);
+    let cell = Cell {
+        width: 4e-6,
+        periodic: false,
+        top: 4e-6,
+        top_vel: 0.0,
+    };
+    let ff = ForceField {
+        k_n: 1e10,
+        k_s: 5e9,
+        mu: 0.3,
+        h_cut: tables.max_cutoff(),
+        skin: 2e-9,
+        dt: 1.0,
+    };
+    (b, cell, tables, ff)
+}
+
+#[test]
+fn parallel_plates_force_is_pressure_times_length() {
+    for gap_nm in [0.5, 2.0, 7.0, 20.0] {
+        let gap = gap_nm * 1e-9;
+        let t = Materials::from_spec(&JobSpec::default())
+            .mineral(M)
+            .particle_thickness();
+        let (b, cell, tables, ff) = two_plates(0.0, V2::new(0.0, gap + t));
+        let mut inter = Interactions::default();
+        inter.update(&b, &cell, &ff);
+        let mut f = Forces::default();
+        f.compute(&b, &[], &cell, &tables, &ff, &mut inter);
+        let want = tables.get(M, M).pressure(gap) * 200e-9;
+        let got = f.force[1].y;
+        assert!(
+            ((got - want) / want).abs() < 1e-6,
+            "h={gap_nm} nm: {got} vs {want}"
+        );
+        assert!(f.force[1].x.abs() < 1e-12 * want.abs());
+        assert!((f.force[0].y + got).abs() <= 1e-12 * want.abs());
+    }
+}
+
+#[test]
+fn inclined_plates_obey_newtons_third_law() {
+    let (b, cell, tables, ff) = two_plates(0.2, V2::new(30e-9, 8e-9));
+    let mut inter = Interactions::default();
+    inter.update(&b, &cell, &ff);
+    let mut f = Forces::default();
+    f.compute(&b, &[], &cell, &tables, &ff, &mut inter);
+    let scale = f.force[0].norm();
+    assert!(scale > 0.0, "the plates interact");
+    assert!((f.force[0] + f.force[1]).norm() <= 1e-12 * scale);
+    // Each strip force acts along its ray between its two application points, so the total
+    // moment about any point vanishes.
+    let moment: f64 = (0..2)
+        .map(|i| cross(b.pos[i], f.force[i]) + f.torque[i])
+        .sum();
+    assert!(moment.abs() <= 1e-9 * scale * 200e-9, "moment {moment}");
+    assert!(f.torque[1].abs() > 0.0);
+}
+
+fn stack_spec(vdw: bool, bc: BoundaryCondition) -> JobSpec {
+    let mut s = JobSpec::default();
+    // Flexible plates (the default, 4 segments) in one case, rigid plates in the others to keep
+    // the suite fast.
+    if vdw || bc == BoundaryCondition::ConstantCharge {
+        s.minerals.montmorillonite.flexible = Some(false);
+    }
+    s.model = Model::Dem;
+    s.mixture.montmorillonite_fraction = 1.0;
+    s.sample.fabric = Fabric::Parallel;
+    s.sample.particles = 20;
+    s.van_der_waals = vdw;
+    s.fluid.boundary_condition = bc;
+    s
+}
+
+#[test]
+fn parallel_stack_reproduces_theory() {
+    for vdw in [false, true] {
+        for bc in [
+            BoundaryCondition::ConstantPotential,
+            BoundaryCondition::ConstantCharge,
+        ] {
+            let s = stack_spec(vdw, bc);
+            let d = run(&s);
+            let mut ts = s.clone();
+            ts.model = Model::Theory;
+            let t = run(&ts);
+            for (p, q) in d.curve.iter().zip(&t.curve) {
+                assert!(p.converged, "{vdw} {bc:?} {p:?}");
+                if p.stress_kpa < 20.0 {
+                    continue;
+                }
+                let rel = (p.void_ratio - q.void_ratio).abs() / q.void_ratio;
+                assert!(
+                    rel < 0.02,
+                    "vdw={vdw} {bc:?} σ={}: DEM e={} theory e={}",
+                    p.stress_kpa,
+                    p.void_ratio,
+                    q.void_ratio
+                );
+            }
+        }
+    }
+}
+
+fn small_random(seed: u64) -> JobSpec {
+    let mut s = JobSpec::default();
+    s.model = Model::Dem;
+    s.mixture.montmorillonite_fraction = 0.5;
+    s.sample.particles = 30;
+    s.sample.seed = seed;
+    s.loading.stages_kpa = vec![20.0, 100.0];
+    s.loading.unloading_kpa = vec![50.0];
+    s.solver.max_steps_per_stage = 3000;
+    s
+}
+
+#[test]
+fn same_seed_same_curve_at_any_thread_count() {
+    let mut a = small_random(5);
+    a.solver.threads = Some(1);
+    let mut b = a.clone();
+    b.solver.threads = Some(2);
+    let ra = run(&a);
+    let rb = run(&b);
+    let ra2 = run(&a);
+    assert_eq!(ra.curve, rb.curve);
+    assert_eq!(ra.curve, ra2.curve);
+    let other = run(&small_random(6));
+    assert_ne!(
+        ra.curve, other.curve,
+        "a different seed gives a different sample"
+    );
+}
+
+/// Hard cases: each stage ends converged or not converged with a reason; every number finite.
+#[test]
+fn hard_cases_stay_finite() {
+    let base = || {
+        let mut s = JobSpec::default();
+        s.model = Model::Dem;
+        s.sample.particles = 12;
+        s.loading.stages_kpa = vec![20.0, 200.0];
+        s.loading.unloading_kpa = vec![50.0];
+        s.solver.max_steps_per_stage = 1500;
+        s
+    };
+    let mut cases: Vec<(&str, JobSpec)> = Vec::new();
+    let mut s = base();
+    s.fluid.concentration_mol_per_l = 1e-6;
+    cases.push(("1e-6 M", s));
+    let mut s = base();
+    s.fluid.concentration_mol_per_l = 1.0;
+    cases.push(("1 M", s));
+    let mut s = base();
+    s.mixture.montmorillonite_fraction = 0.0;
+    cases.push(("fraction 0", s));
+    let mut s = base();
+    s.mixture.montmorillonite_fraction = 1.0;
+    cases.push(("fraction 1", s));
+    let mut s = base();
+    s.sample.particles = 1;
+    cases.push(("single plate", s));
+    let mut s = base();
+    s.loading.stages_kpa = vec![20.0, 1e5];
+    cases.push(("1e5 kPa", s));
+    let mut s = base();
+    s.sample.initial_void_ratio = Some(0.6);
+    cases.push(("dense start", s));
+    let mut s = base();
+    s.minerals.montmorillonite.youngs_modulus_gpa = Some(1e4);
+    cases.push(("very stiff bending", s));
+    let mut s = base();
+    s.minerals.montmorillonite.youngs_modulus_gpa = Some(0.01);
+    cases.push(("very soft bending", s));
+    let mut s = base();
+    s.minerals.montmorillonite.layers_per_particle = Some(8);
+    cases.push(("tactoids of 8", s));
+    let mut s = base();
+    s.fluid.concentration_mol_per_l = 1.0;
+    s.minerals.montmorillonite.hamaker_j = Some(5e-19);
+    s.minerals.kaolinite.hamaker_j = Some(5e-19);
+    cases.push(("vdW stronger than DDL", s));
+    for (name, spec) in cases {
+        spec.validate().expect("valid hard case");
+        let r = run(&spec);
+        assert_finite(&r, name);
+        assert_eq!(r.curve.len(), 3, "{name}");
+        for p in &r.curve {
+            assert!(p.steps <= spec.solver.max_steps_per_stage, "{name}");
+            assert!(
+                p.converged || p.reason.as_deref().is_some_and(|s| !s.is_empty()),
+                "{name}: {p:?}"
+            );
+        }
+    }
+}
+
+/// serde_json writes NaN as null, so check the numbers themselves.
+fn assert_finite(r: &JobResult, name: &str) {
+    for p in &r.curve {
+        for x in [
+            p.stress_kpa,
+            p.measured_stress_kpa,
+            p.void_ratio,
+            p.unbalanced_ratio,
+            p.max_overlap_ratio,
+            p.mean_orientation_deg,
+            p.coordination,
+        ] {
+            assert!(x.is_finite(), "{name}: {p:?}");
+        }
+    }
+    for f in [r.cc, r.cs].into_iter().flatten() {
+        for x in [f.value, f.from_kpa, f.to_kpa, f.r2] {
+            assert!(x.is_finite(), "{name}: {f:?}");
+        }
+    }
+    assert!(r.wall_time_s.is_finite());
+}
