@@ -102,18 +102,37 @@ pub fn indices_of(
     (cc, cs)
 }
 
+/// The minerals a spec's mixture holds.
+fn kinds_of(spec: &JobSpec) -> Vec<MineralKind> {
+    let present = pairs::present(spec.mixture.montmorillonite_fraction);
+    MineralKind::ALL
+        .into_iter()
+        .filter(|k| present[*k as usize])
+        .collect()
+}
+
+/// The tables the theory model needs: one stack (self pair) per mineral present.
+pub fn tables_for(spec: &JobSpec, materials: &Materials) -> PairTables {
+    let self_pairs: Vec<(MineralKind, MineralKind)> =
+        kinds_of(spec).iter().map(|&k| (k, k)).collect();
+    PairTables::build(materials, &self_pairs, pairs::cut_tolerance(spec))
+}
+
 /// Run the theory model for a validated spec.
 pub fn run(spec: &JobSpec) -> JobResult {
     let start = Instant::now();
     let materials = Materials::from_spec(spec);
+    let tables = tables_for(spec, &materials);
+    let mut r = run_with(spec, &materials, &tables);
+    r.wall_time_s = start.elapsed().as_secs_f64();
+    r
+}
+
+/// The theory curve from prebuilt tables (see [`tables_for`]).
+pub fn run_with(spec: &JobSpec, materials: &Materials, tables: &PairTables) -> JobResult {
+    let start = Instant::now();
     let w = spec.mixture.montmorillonite_fraction;
-    let present = pairs::present(w);
-    let kinds: Vec<MineralKind> = MineralKind::ALL
-        .into_iter()
-        .filter(|k| present[*k as usize])
-        .collect();
-    let self_pairs: Vec<(MineralKind, MineralKind)> = kinds.iter().map(|&k| (k, k)).collect();
-    let tables = PairTables::build(&materials, &self_pairs, pairs::cut_tolerance(spec));
+    let kinds = kinds_of(spec);
     let weights: Vec<f64> = kinds
         .iter()
         .map(|k| {

@@ -1,0 +1,85 @@
+//! Spec validation: `{}` is valid, and each kind of bad input names its field.
+
+use claydem::dem::spec::JobSpec;
+
+fn field_of(json: &str) -> String {
+    JobSpec::parse(json).expect_err("must be rejected").field
+}
+
+#[test]
+fn empty_spec_is_valid_with_physics_defaults() {
+    let s = JobSpec::parse("{}").unwrap();
+    assert_eq!(s.fluid.concentration_mol_per_l, 1e-3);
+    assert_eq!(s.fluid.relative_permittivity, 78.5);
+    assert_eq!(
+        s.loading.stages_kpa,
+        vec![10.0, 20.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0]
+    );
+    assert_eq!(
+        s.loading.unloading_kpa,
+        vec![800.0, 400.0, 200.0, 100.0, 50.0]
+    );
+    let c = s.canonical();
+    let mm = c.minerals.montmorillonite;
+    assert!((mm.thickness_nm.unwrap() - 2000.0 / (800.0 * 2.7)).abs() < 1e-12);
+    assert_eq!(mm.segments, Some(4));
+}
+
+#[test]
+fn bad_inputs_name_their_field() {
+    let cases = [
+        (
+            r#"{"mixture": {"montmorillonite_fraction": 1.5}}"#,
+            "/mixture/montmorillonite_fraction",
+        ),
+        (
+            r#"{"mixture": {"montmorillonite_fraction": -0.1}}"#,
+            "/mixture/montmorillonite_fraction",
+        ),
+        (
+            r#"{"fluid": {"concentration_mol_per_l": -1e-3}}"#,
+            "/fluid/concentration_mol_per_l",
+        ),
+        (r#"{"fluid": {"valence": 4}}"#, "/fluid/valence"),
+        (r#"{"fluid": {"colour": "blue"}}"#, "/fluid/colour"),
+        (r#"{"bogus": 1}"#, "/bogus"),
+        (
+            r#"{"loading": {"stages_kpa": [10, 20, 15]}}"#,
+            "/loading/stages_kpa/2",
+        ),
+        (
+            r#"{"loading": {"unloading_kpa": [800, 900]}}"#,
+            "/loading/unloading_kpa/1",
+        ),
+        (r#"{"loading": {"stages_kpa": []}}"#, "/loading/stages_kpa"),
+        (r#"{"sample": {"particles": "many"}}"#, "/sample/particles"),
+        (
+            r#"{"mixture": {"montmorillonite_fraction": "half"}}"#,
+            "/mixture/montmorillonite_fraction",
+        ),
+        (r#"{"model": "magic"}"#, "/model"),
+        (
+            r#"{"minerals": {"kaolinite": {"length_nm": 0}}}"#,
+            "/minerals/kaolinite/length_nm",
+        ),
+        (r#"{"solver": {"tolerance": 0}}"#, "/solver/tolerance"),
+    ];
+    for (json, field) in cases {
+        let e = JobSpec::parse(json).expect_err(json);
+        assert_eq!(e.field, field, "{json}: {e}");
+        assert!(!e.message.is_empty());
+    }
+    assert_eq!(field_of("[1, 2]"), "");
+    assert_eq!(field_of("{not json"), "");
+}
+
+#[test]
+fn canonical_form_ignores_explicit_defaults() {
+    let a = JobSpec::parse("{}").unwrap();
+    let b =
+        JobSpec::parse(r#"{"minerals": {"montmorillonite": {"specific_surface_m2_per_g": 800}}}"#)
+            .unwrap();
+    let c = JobSpec::parse(r#"{"mixture": {"montmorillonite_fraction": 0.3}}"#).unwrap();
+    assert_eq!(a.canonical_hash(), b.canonical_hash());
+    assert_ne!(a.canonical_hash(), c.canonical_hash());
+}
