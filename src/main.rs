@@ -32,6 +32,15 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Measure DEM throughput (segment-steps/s) against size and threads; markdown on stdout.
+    Bench {
+        /// Plate counts of the random 50 % mixture to measure.
+        #[arg(long, value_delimiter = ',', default_value = "125,500,2000")]
+        particles: Vec<u32>,
+        /// Steps per measurement.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+    },
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -97,6 +106,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Run { spec, model, quiet } => run(spec, model, quiet),
+        Command::Bench { particles, steps } => {
+            claydem::bench::report(&particles, steps).map(|t| println!("{t}"))
+        }
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

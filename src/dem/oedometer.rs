@@ -208,10 +208,10 @@ pub fn run(
             scene.step(Some(stress));
             steps += 1;
             max_overlap = max_overlap.max(scene.forces.max_overlap_ratio);
-            if steps % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
+            if steps.is_multiple_of(CANCEL_EVERY) && cancel.load(Ordering::Relaxed) {
                 return Err(RunError::Cancelled);
             }
-            if steps % CHECK_EVERY == 0 {
+            if steps.is_multiple_of(CHECK_EVERY) {
                 ratio = scene.unbalanced_ratio(stress);
                 stress_err = (scene.forces.top_force / scene.cell.width - stress).abs() / stress;
                 let e = scene.void_ratio();
@@ -232,7 +232,7 @@ pub fn run(
                     converged = true;
                     break;
                 }
-                if steps % (4 * CHECK_EVERY) == 0 {
+                if steps.is_multiple_of(4 * CHECK_EVERY) {
                     let frac = (si as f64 + steps as f64 / budget as f64) / stages.len() as f64;
                     progress(&Progress {
                         stage: si,

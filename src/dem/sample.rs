@@ -200,7 +200,7 @@ pub fn generate(
                 let mut tries = 0u32;
                 loop {
                     tries += 1;
-                    if tries % 400 == 0 {
+                    if tries.is_multiple_of(400) {
                         // Too dense to place: loosen the cell by 5 %.
                         area *= 1.05;
                         cell.top = area / width;
