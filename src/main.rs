@@ -40,6 +40,15 @@ enum Command {
     /// Run a spec at several montmorillonite fractions and seeds locally and print the table
     /// fraction → Cc, Cs mean ± std beside the theory.
     Sweep(SweepArgs),
+    /// Measure DEM throughput (segment-steps/s) against size and threads; markdown on stdout.
+    Bench {
+        /// Plate counts of the random 50 % mixture to measure.
+        #[arg(long, value_delimiter = ',', default_value = "125,500,2000")]
+        particles: Vec<u32>,
+        /// Steps per measurement.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+    },
 }
 
 #[derive(clap::Args)]
@@ -333,6 +342,9 @@ fn main() -> ExitCode {
         Command::Serve(args) => serve(args),
         Command::Predict(args) => predict(args),
         Command::Sweep(args) => sweep(args),
+        Command::Bench { particles, steps } => {
+            claydem::bench::report(&particles, steps).map(|t| println!("{t}"))
+        }
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
