@@ -171,3 +171,27 @@ async fn after_an_unclean_stop_running_jobs_are_requeued_or_failed_as_interrupte
     let fin = b.events(&doomed, None, usize::MAX).await;
     assert_eq!(fin.last().unwrap().event, "error");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn no_more_jobs_run_at_once_than_workers_even_with_parallel_solvers() {
+    let t = TestServer::start(|c| {
+        c.workers = 2;
+        c.job_threads = Some(2);
+    })
+    .await;
+    let mut ids = Vec::new();
+    for seed in 0..6 {
+        ids.push(id_of(&t.submit(&tiny_dem_spec(seed)).await));
+    }
+    let deadline = Instant::now() + TIMEOUT;
+    loop {
+        let h = t.get("/healthz", &[]).await.json;
+        assert!(h["running"].as_u64().unwrap() <= 2, "{h}");
+        let jobs = t.get("/api/jobs?status=succeeded", &[]).await.json;
+        if jobs["total"] == 6 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "jobs did not all finish: {jobs}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}

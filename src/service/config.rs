@@ -39,8 +39,10 @@ impl Default for Limits {
 pub struct Config {
     pub addr: SocketAddr,
     pub db: PathBuf,
-    /// Solver threads (jobs computed at once).
+    /// Jobs computed at once.
     pub workers: usize,
+    /// Solver threads of each job (`None`: the cores shared among the workers, at least 1).
+    pub job_threads: Option<usize>,
     /// Jobs allowed to wait in the queue; beyond it a submission gets 503.
     pub queue_capacity: usize,
     /// Bearer token required on mutating routes; mandatory off loopback.
@@ -55,6 +57,7 @@ impl std::fmt::Debug for Config {
             .field("addr", &self.addr)
             .field("db", &self.db)
             .field("workers", &self.workers)
+            .field("job_threads", &self.job_threads)
             .field("queue_capacity", &self.queue_capacity)
             .field("token", &self.token.as_ref().map(|_| "<set>"))
             .field("limits", &self.limits)
@@ -69,11 +72,19 @@ impl Config {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             db: db.into(),
             workers: num_cpus::get().max(1),
+            job_threads: None,
             queue_capacity: 256,
             token: None,
             limits: Limits::default(),
             runner: Arc::new(dem::run),
         }
+    }
+
+    /// Solver threads each job gets.
+    pub fn job_threads(&self) -> usize {
+        self.job_threads
+            .unwrap_or_else(|| num_cpus::get() / self.workers.max(1))
+            .max(1)
     }
 
     /// Refuse configurations that would be unsafe or cannot work.
@@ -103,9 +114,12 @@ pub struct ServeArgs {
     /// SQLite database file (created when missing).
     #[arg(long, env = "CLAYDEM_DB", default_value = "./claydem.db")]
     pub db: PathBuf,
-    /// Solver worker threads (default: the number of CPU cores).
+    /// Jobs computed at once (default: the number of CPU cores).
     #[arg(long, env = "CLAYDEM_WORKERS")]
     pub workers: Option<usize>,
+    /// Solver threads of each job (default: the cores divided among the workers, at least 1).
+    #[arg(long, env = "CLAYDEM_JOB_THREADS")]
+    pub job_threads: Option<usize>,
     /// Jobs allowed to wait in the queue before submissions get 503.
     #[arg(long, env = "CLAYDEM_QUEUE_CAPACITY", default_value_t = 256)]
     pub queue_capacity: usize,
@@ -127,6 +141,7 @@ impl ServeArgs {
         if let Some(w) = self.workers {
             c.workers = w;
         }
+        c.job_threads = self.job_threads;
         c.queue_capacity = self.queue_capacity;
         c.token = self.token.filter(|t| !t.is_empty());
         c.limits = Limits {

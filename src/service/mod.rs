@@ -124,6 +124,7 @@ pub async fn serve(config: Config) -> Result<Server, ServeError> {
     let metrics = Arc::new(Metrics::default());
     let queue = Queue::new(
         config.workers,
+        config.job_threads(),
         config.queue_capacity,
         store.clone(),
         Arc::clone(&config.runner),

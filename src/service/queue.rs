@@ -1,5 +1,8 @@
 //! The job queue: a bounded FIFO of job ids served by a rayon pool of `workers` threads, so the
-//! CPU-bound solver never runs on the async runtime. Each queued or running job has a
+//! CPU-bound solver never runs on the async runtime. Each pool thread runs one long-lived
+//! worker loop (so the pool's own queue stays empty and a thread waiting inside a solver's
+//! parallel section can never pick up a whole other job), and each job computes inside a pool
+//! of its own with `job_threads` threads for the solver's data parallelism. Each queued or running job has a
 //! [`LiveJob`]: its cancel flag and a watch channel carrying its latest [`Snapshot`] to the
 //! event streams. Every snapshot is written to the store before it is published, so the event
 //! ids and the last progress survive a restart.
@@ -7,7 +10,7 @@
 use std::collections::{HashMap, VecDeque};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use tokio::sync::watch;
@@ -72,6 +75,10 @@ pub enum CancelOutcome {
 struct Inner {
     pool: rayon::ThreadPool,
     pending: Mutex<VecDeque<String>>,
+    /// Signalled when a job is queued or at shutdown.
+    available: Condvar,
+    /// Solver threads of each job.
+    job_threads: usize,
     live: Mutex<HashMap<String, Arc<LiveJob>>>,
     capacity: usize,
     store: Store,
@@ -94,6 +101,7 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 impl Queue {
     pub fn new(
         workers: usize,
+        job_threads: usize,
         capacity: usize,
         store: Store,
         runner: Runner,
@@ -104,19 +112,35 @@ impl Queue {
             .thread_name(|i| format!("claydem-worker-{i}"))
             .build()
             .map_err(std::io::Error::other)?;
-        Ok(Queue {
-            inner: Arc::new(Inner {
-                pool,
-                pending: Mutex::new(VecDeque::new()),
-                live: Mutex::new(HashMap::new()),
-                capacity,
-                store,
-                runner,
-                running: AtomicUsize::new(0),
-                shutting_down: AtomicBool::new(false),
-                metrics,
-            }),
-        })
+        let inner = Arc::new(Inner {
+            pool,
+            pending: Mutex::new(VecDeque::new()),
+            available: Condvar::new(),
+            job_threads: job_threads.max(1),
+            live: Mutex::new(HashMap::new()),
+            capacity,
+            store,
+            runner,
+            running: AtomicUsize::new(0),
+            shutting_down: AtomicBool::new(false),
+            metrics,
+        });
+        let started = Arc::new(AtomicUsize::new(0));
+        for _ in 0..workers {
+            let worker = Arc::clone(&inner);
+            let started = Arc::clone(&started);
+            inner.pool.spawn(move || {
+                started.fetch_add(1, Ordering::SeqCst);
+                worker_loop(&worker);
+            });
+        }
+        // Once every loop runs, nothing is ever queued on the pool again, so a worker waiting
+        // for its job's solver pool finds nothing of its own pool to steal (a loop picked up
+        // that way would never return).
+        while started.load(Ordering::SeqCst) < workers {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(Queue { inner })
     }
 
     /// Jobs waiting for a worker.
@@ -151,7 +175,7 @@ impl Queue {
         self.inner.store.insert(job).map_err(SubmitError::Store)?;
         self.enqueue_locked(&mut pending, job);
         drop(pending);
-        self.spawn_tick();
+        self.wake_worker();
         Ok(())
     }
 
@@ -174,7 +198,7 @@ impl Queue {
         }
         drop(pending);
         for _ in jobs {
-            self.spawn_tick();
+            self.wake_worker();
         }
         Ok(())
     }
@@ -188,7 +212,7 @@ impl Queue {
         }
         drop(pending);
         for _ in jobs {
-            self.spawn_tick();
+            self.wake_worker();
         }
     }
 
@@ -202,9 +226,8 @@ impl Queue {
         pending.push_back(job.id.clone());
     }
 
-    fn spawn_tick(&self) {
-        let inner = Arc::clone(&self.inner);
-        self.inner.pool.spawn(move || tick(&inner));
+    fn wake_worker(&self) {
+        self.inner.available.notify_one();
     }
 
     /// The latest snapshot of a live job and a receiver of the next ones.
@@ -239,6 +262,10 @@ impl Queue {
     /// store) and wait up to `timeout` for the workers to be idle.
     pub async fn shutdown(&self, timeout: Duration) {
         self.inner.shutting_down.store(true, Ordering::SeqCst);
+        {
+            let _pending = lock(&self.inner.pending);
+            self.inner.available.notify_all();
+        }
         for job in lock(&self.inner.live).values() {
             job.cancel.store(true, Ordering::SeqCst);
         }
@@ -255,24 +282,35 @@ impl Queue {
     }
 }
 
-/// One worker turn: take the oldest pending job and compute it.
-fn tick(inner: &Inner) {
-    if inner.shutting_down.load(Ordering::SeqCst) {
-        return;
+/// A worker: take the oldest pending job and compute it, until shutdown.
+fn worker_loop(inner: &Inner) {
+    loop {
+        let id = {
+            let mut pending = lock(&inner.pending);
+            loop {
+                if inner.shutting_down.load(Ordering::SeqCst) {
+                    return;
+                }
+                if let Some(id) = pending.pop_front() {
+                    break id;
+                }
+                pending = inner
+                    .available
+                    .wait(pending)
+                    .unwrap_or_else(|e| e.into_inner());
+            }
+        };
+        let Some(live) = lock(&inner.live).get(&id).cloned() else {
+            continue;
+        };
+        inner.running.fetch_add(1, Ordering::SeqCst);
+        let span = tracing::info_span!("job", id = %id);
+        let _enter = span.enter();
+        if let Err(e) = run_job(inner, &id, &live) {
+            tracing::error!(error = %e, "job bookkeeping failed");
+        }
+        inner.running.fetch_sub(1, Ordering::SeqCst);
     }
-    let Some(id) = lock(&inner.pending).pop_front() else {
-        return;
-    };
-    let Some(live) = lock(&inner.live).get(&id).cloned() else {
-        return;
-    };
-    inner.running.fetch_add(1, Ordering::SeqCst);
-    let span = tracing::info_span!("job", id = %id);
-    let _enter = span.enter();
-    if let Err(e) = run_job(inner, &id, &live) {
-        tracing::error!(error = %e, "job bookkeeping failed");
-    }
-    inner.running.fetch_sub(1, Ordering::SeqCst);
 }
 
 /// Publish a snapshot: persist it, then send it to the streams.
@@ -406,9 +444,19 @@ fn compute(inner: &Inner, spec: &JobSpec, live: &LiveJob, publisher: &mut Publis
             publisher.progress(ProgressView::from(p));
         }
     };
-    let run = catch_unwind(AssertUnwindSafe(|| {
-        (inner.runner)(spec, &mut on_progress, &live.cancel)
-    }));
+    let pool = match rayon::ThreadPoolBuilder::new()
+        .num_threads(inner.job_threads)
+        .thread_name(|i| format!("claydem-solver-{i}"))
+        .build()
+    {
+        Ok(p) => p,
+        Err(e) => return Computed::Failed(format!("could not start the solver threads: {e}")),
+    };
+    let run = pool.install(|| {
+        catch_unwind(AssertUnwindSafe(|| {
+            (inner.runner)(spec, &mut on_progress, &live.cancel)
+        }))
+    });
     match run {
         Ok(Ok(result)) => Computed::Done(result),
         Ok(Err(RunError::Cancelled)) => Computed::Cancelled,
