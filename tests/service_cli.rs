@@ -217,3 +217,78 @@ fn sweep_prints_the_table_as_csv() {
     assert_eq!(row[1], "2");
     assert_eq!(row[2], row[6], "theory runs: the mean is the theory's Cc");
 }
+
+async fn job_json(client: &reqwest::Client, url: &str, id: &str) -> serde_json::Value {
+    client
+        .get(format!("{url}/api/jobs/{id}"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap()
+}
+
+#[tokio::test]
+async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("crash.db");
+    let args = [
+        "--addr",
+        "127.0.0.1:0",
+        "--db",
+        db.to_str().unwrap(),
+        "--workers",
+        "1",
+    ];
+    let (mut child, url) = spawn(&args, &[]);
+    let client = reqwest::Client::new();
+    let spec = serde_json::json!({
+        "model": "dem",
+        "sample": { "particles": 10, "seed": 5 },
+        "loading": { "stages_kpa": [10, 100], "unloading_kpa": [50] },
+        "solver": { "max_steps_per_stage": 6000 },
+    });
+    let job: serde_json::Value = client
+        .post(format!("{url}/api/jobs"))
+        .json(&spec)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = job["id"].as_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let j = job_json(&client, &url, &id).await;
+        if j["status"] == "running" {
+            break;
+        }
+        assert!(Instant::now() < deadline, "{j}");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    let (mut child, url) = spawn(&args, &[]);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let done = loop {
+        let j = job_json(&client, &url, &id).await;
+        if j["status"] == "succeeded" {
+            break j;
+        }
+        assert!(
+            j["status"] == "queued" || j["status"] == "running",
+            "re-queued, not lost: {j}"
+        );
+        assert!(Instant::now() < deadline, "{j}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let _ = child.wait();
+    assert_eq!(done["attempts"], 2);
+    assert_eq!(done["result"]["model"], "dem");
+}
