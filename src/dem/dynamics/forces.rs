@@ -157,6 +157,8 @@ struct BodyOut {
     top_stiff: f64,
     partners: u32,
     overlap: f64,
+    /// Smallest surface gap to a wall, m.
+    wall_gap: f64,
     reactions: Vec<Reaction>,
 }
 
@@ -168,6 +170,8 @@ struct ContactOut {
     lever_j: V2,
     active: bool,
     overlap_ratio: f64,
+    /// Surface gap of the rounded rectangles (negative when overlapping), m.
+    gap: f64,
 }
 
 /// Where a strip's ray ends.
@@ -200,6 +204,8 @@ pub struct Forces {
     pub max_overlap_ratio: f64,
     /// Interacting partners (bodies with a strip hit or a contact) per body.
     pub partners: Vec<u32>,
+    /// Smallest surface gap of each body to any neighbour or wall, m (for the step cap).
+    pub min_gap: Vec<f64>,
     /// Strip-ray evaluations and pair checks of this evaluation.
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
@@ -246,6 +252,7 @@ impl Forces {
         self.rot_stiff.clear();
         self.scale.clear();
         self.partners.clear();
+        self.min_gap.clear();
         self.top_force = 0.0;
         self.top_stiff = 0.0;
         self.bottom_force = 0.0;
@@ -258,6 +265,7 @@ impl Forces {
             self.rot_stiff.push(o.rot_stiff);
             self.scale.push(o.scale);
             self.partners.push(o.partners);
+            self.min_gap.push(o.wall_gap);
             self.top_force += o.top_f;
             self.top_stiff += o.top_stiff;
             self.max_overlap_ratio = self.max_overlap_ratio.max(o.overlap);
@@ -274,11 +282,13 @@ impl Forces {
             }
         }
         for (k, c) in self.contacts.iter().enumerate() {
+            let (i, j, _) = inter.pairs[k];
+            let (i, j) = (i as usize, j as usize);
+            self.min_gap[i] = self.min_gap[i].min(c.gap);
+            self.min_gap[j] = self.min_gap[j].min(c.gap);
             if !c.active {
                 continue;
             }
-            let (i, j, _) = inter.pairs[k];
-            let (i, j) = (i as usize, j as usize);
             self.force[i] -= c.f;
             self.force[j] += c.f;
             self.torque[i] -= cross(c.lever_i, c.f);
@@ -352,6 +362,7 @@ fn body_pass(
     out.top_stiff = 0.0;
     out.partners = 0;
     out.overlap = 0.0;
+    out.wall_gap = f64::INFINITY;
     out.reactions.clear();
     let si = bodies.segment(i);
     let (u, nrm) = (si.axis, si.normal());
@@ -483,6 +494,7 @@ fn body_pass(
     let half_t = 0.5 * si.thick;
     for e in [e1, e2] {
         let mut push = |delta: f64, wn: V2| {
+            out.wall_gap = out.wall_gap.min(-delta);
             if delta > 0.0 {
                 let f = -wn * (ff.k_n * delta);
                 let lever = e - si.center;
@@ -526,7 +538,10 @@ fn contact(
     let delta = 0.5 * (si.thick + sj.thick) - dist;
     if delta <= 0.0 || dist == 0.0 {
         *tang = 0.0;
-        return ContactOut::default();
+        return ContactOut {
+            gap: -delta,
+            ..ContactOut::default()
+        };
     }
     let nhat = dvec / dist;
     let that = V2::new(-nhat.y, nhat.x);
@@ -549,5 +564,6 @@ fn contact(
         lever_j,
         active: true,
         overlap_ratio: delta / si.thick.min(sj.thick),
+        gap: -delta,
     }
 }

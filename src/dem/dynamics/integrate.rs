@@ -19,7 +19,9 @@ pub struct Integrator {
     pub alpha: f64,
     /// Fraction f of the critical step.
     pub factor: f64,
-    /// Largest displacement of any point of a body per step, m.
+    /// Largest displacement of any point of a body per step, m. A body also moves at most
+    /// [`GAP_CAP`] of its smallest surface gap per step (but at least [`MIN_CAP`] of its
+    /// thickness), so light bodies slow down before they meet a stiff contact.
     pub cap: f64,
     /// Stiffness floor for bodies with no interaction, N/m².
     pub stiff_floor: f64,
@@ -35,6 +37,11 @@ pub struct Integrator {
     kr: Vec<f64>,
     ktop: f64,
 }
+
+/// Fraction of a body's smallest surface gap it may move in one step.
+const GAP_CAP: f64 = 0.2;
+/// Smallest per-step displacement cap, as a fraction of the body's thickness.
+const MIN_CAP: f64 = 0.02;
 
 /// Per-step decay of the effective stiffness.
 const STIFF_DECAY: f64 = 0.99;
@@ -160,8 +167,11 @@ impl Integrator {
             let mut w =
                 bodies.omega[i] + self.damp(forces.torque[i], bodies.omega[i]) / inertia * dt;
             let reach = v.norm() * dt + w.abs() * bodies.half_len[i] * dt;
-            if reach > self.cap {
-                let s = self.cap / reach;
+            let cap = self
+                .cap
+                .min((GAP_CAP * forces.min_gap[i]).max(MIN_CAP * bodies.thick[i]));
+            if reach > cap {
+                let s = cap / reach;
                 v *= s;
                 w *= s;
             }
