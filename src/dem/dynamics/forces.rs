@@ -210,6 +210,8 @@ pub struct Forces {
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
     contacts: Vec<ContactOut>,
+    /// Pose of every segment this evaluation (axis vectors computed once per step).
+    segs: Vec<Segment>,
 }
 
 impl Forces {
@@ -225,12 +227,15 @@ impl Forces {
     ) {
         let n = bodies.len();
         self.outs.resize_with(n, BodyOut::default);
+        self.segs.clear();
+        self.segs.extend((0..n).map(|i| bodies.segment(i)));
+        let segs: &[Segment] = &self.segs;
         let inter_ro: &Interactions = inter;
         self.outs
             .par_iter_mut()
             .enumerate()
             .for_each_init(Vec::new, |best, (i, out)| {
-                body_pass(i, bodies, cell, tables, ff, inter_ro, best, out);
+                body_pass(i, bodies, segs, cell, tables, ff, inter_ro, best, out);
             });
         self.contacts
             .resize(inter.pairs.len(), ContactOut::default());
@@ -239,7 +244,7 @@ impl Forces {
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
             .for_each(|((out, tang), &(i, j, k))| {
-                *out = contact(i as usize, j as usize, k, bodies, cell, ff, tang);
+                *out = contact(i as usize, j as usize, k, bodies, segs, cell, ff, tang);
             });
         self.reduce(bodies, bonds, inter, ff.k_n);
     }
@@ -306,7 +311,7 @@ impl Forces {
         }
         for b in bonds {
             let (a, c) = (b.a as usize, b.b as usize);
-            let (sa, sc) = (bodies.segment(a), bodies.segment(c));
+            let (sa, sc) = (self.segs[a], self.segs[c]);
             let lever_a = sa.axis * sa.half_len;
             let lever_c = -sc.axis * sc.half_len;
             let pa = sa.center + lever_a;
@@ -346,6 +351,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 fn body_pass(
     i: usize,
     bodies: &Bodies,
+    segs: &[Segment],
     cell: &Cell,
     tables: &PairTables,
     ff: &ForceField,
@@ -364,7 +370,7 @@ fn body_pass(
     out.overlap = 0.0;
     out.wall_gap = f64::INFINITY;
     out.reactions.clear();
-    let si = bodies.segment(i);
+    let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
     let a = si.half_len;
     let k = bodies.strips[i] as usize;
@@ -375,7 +381,7 @@ fn body_pass(
     for &(j, img) in inter.neighbours(i) {
         let ju = j as usize;
         let rel = cell.image(bodies.pos[ju], img) - si.center;
-        let mut sj = bodies.segment(ju);
+        let mut sj = segs[ju];
         sj.center = si.center + rel;
         let floor = -0.5 * si.thick.min(sj.thick);
         for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
@@ -525,12 +531,13 @@ fn contact(
     j: usize,
     img: i32,
     bodies: &Bodies,
+    segs: &[Segment],
     cell: &Cell,
     ff: &ForceField,
     tang: &mut f64,
 ) -> ContactOut {
-    let si = bodies.segment(i);
-    let mut sj = bodies.segment(j);
+    let si = segs[i];
+    let mut sj = segs[j];
     sj.center = cell.image(bodies.pos[j], img);
     let (pa, pb, _, _) = closest_points(&si, &sj);
     let dvec = pb - pa;

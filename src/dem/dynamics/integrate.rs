@@ -155,10 +155,23 @@ impl Integrator {
             }
         }
         let dt = self.dt();
+        self.kt.resize(n, 0.0);
+        self.kr.resize(n, 0.0);
         for i in 0..n {
-            let m = self.mass(forces.stiff[i]);
+            // A body whose mass rises keeps its momentum, not its velocity: mass scaling must
+            // not inject kinetic energy.
+            let (kt0, kr0) = (self.kt[i], self.kr[i]);
+            self.kt[i] = forces.stiff[i].max(STIFF_DECAY * kt0);
+            self.kr[i] = forces.rot_stiff[i].max(STIFF_DECAY * kr0);
+            if self.kt[i] > kt0 && kt0 > 0.0 {
+                bodies.vel[i] *= kt0.max(self.stiff_floor) / self.kt[i].max(self.stiff_floor);
+            }
+            if self.kr[i] > kr0 && kr0 > 0.0 {
+                bodies.omega[i] *= kr0 / self.kr[i];
+            }
+            let m = self.mass(self.kt[i]);
             let inertia = self
-                .mass(forces.rot_stiff[i])
+                .mass(self.kr[i])
                 .max(m * bodies.half_len[i].powi(2) / 3.0);
             let f = forces.force[i];
             let mut v = bodies.vel[i];
