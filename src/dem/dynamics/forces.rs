@@ -157,6 +157,8 @@ struct BodyOut {
     top_stiff: f64,
     partners: u32,
     overlap: f64,
+    /// Smallest surface gap to a wall, m.
+    wall_gap: f64,
     reactions: Vec<Reaction>,
 }
 
@@ -168,6 +170,8 @@ struct ContactOut {
     lever_j: V2,
     active: bool,
     overlap_ratio: f64,
+    /// Surface gap of the rounded rectangles (negative when overlapping), m.
+    gap: f64,
 }
 
 /// Where a strip's ray ends.
@@ -200,10 +204,14 @@ pub struct Forces {
     pub max_overlap_ratio: f64,
     /// Interacting partners (bodies with a strip hit or a contact) per body.
     pub partners: Vec<u32>,
+    /// Smallest surface gap of each body to any neighbour or wall, m (for the step cap).
+    pub min_gap: Vec<f64>,
     /// Strip-ray evaluations and pair checks of this evaluation.
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
     contacts: Vec<ContactOut>,
+    /// Pose of every segment this evaluation (axis vectors computed once per step).
+    segs: Vec<Segment>,
 }
 
 impl Forces {
@@ -219,12 +227,15 @@ impl Forces {
     ) {
         let n = bodies.len();
         self.outs.resize_with(n, BodyOut::default);
+        self.segs.clear();
+        self.segs.extend((0..n).map(|i| bodies.segment(i)));
+        let segs: &[Segment] = &self.segs;
         let inter_ro: &Interactions = inter;
         self.outs
             .par_iter_mut()
             .enumerate()
             .for_each_init(Vec::new, |best, (i, out)| {
-                body_pass(i, bodies, cell, tables, ff, inter_ro, best, out);
+                body_pass(i, bodies, segs, cell, tables, ff, inter_ro, best, out);
             });
         self.contacts
             .resize(inter.pairs.len(), ContactOut::default());
@@ -233,7 +244,7 @@ impl Forces {
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
             .for_each(|((out, tang), &(i, j, k))| {
-                *out = contact(i as usize, j as usize, k, bodies, cell, ff, tang);
+                *out = contact(i as usize, j as usize, k, bodies, segs, cell, ff, tang);
             });
         self.reduce(bodies, bonds, inter, ff.k_n);
     }
@@ -246,6 +257,7 @@ impl Forces {
         self.rot_stiff.clear();
         self.scale.clear();
         self.partners.clear();
+        self.min_gap.clear();
         self.top_force = 0.0;
         self.top_stiff = 0.0;
         self.bottom_force = 0.0;
@@ -258,6 +270,7 @@ impl Forces {
             self.rot_stiff.push(o.rot_stiff);
             self.scale.push(o.scale);
             self.partners.push(o.partners);
+            self.min_gap.push(o.wall_gap);
             self.top_force += o.top_f;
             self.top_stiff += o.top_stiff;
             self.max_overlap_ratio = self.max_overlap_ratio.max(o.overlap);
@@ -274,11 +287,13 @@ impl Forces {
             }
         }
         for (k, c) in self.contacts.iter().enumerate() {
+            let (i, j, _) = inter.pairs[k];
+            let (i, j) = (i as usize, j as usize);
+            self.min_gap[i] = self.min_gap[i].min(c.gap);
+            self.min_gap[j] = self.min_gap[j].min(c.gap);
             if !c.active {
                 continue;
             }
-            let (i, j, _) = inter.pairs[k];
-            let (i, j) = (i as usize, j as usize);
             self.force[i] -= c.f;
             self.force[j] += c.f;
             self.torque[i] -= cross(c.lever_i, c.f);
@@ -296,7 +311,7 @@ impl Forces {
         }
         for b in bonds {
             let (a, c) = (b.a as usize, b.b as usize);
-            let (sa, sc) = (bodies.segment(a), bodies.segment(c));
+            let (sa, sc) = (self.segs[a], self.segs[c]);
             let lever_a = sa.axis * sa.half_len;
             let lever_c = -sc.axis * sc.half_len;
             let pa = sa.center + lever_a;
@@ -336,6 +351,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 fn body_pass(
     i: usize,
     bodies: &Bodies,
+    segs: &[Segment],
     cell: &Cell,
     tables: &PairTables,
     ff: &ForceField,
@@ -352,8 +368,9 @@ fn body_pass(
     out.top_stiff = 0.0;
     out.partners = 0;
     out.overlap = 0.0;
+    out.wall_gap = f64::INFINITY;
     out.reactions.clear();
-    let si = bodies.segment(i);
+    let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
     let a = si.half_len;
     let k = bodies.strips[i] as usize;
@@ -364,7 +381,7 @@ fn body_pass(
     for &(j, img) in inter.neighbours(i) {
         let ju = j as usize;
         let rel = cell.image(bodies.pos[ju], img) - si.center;
-        let mut sj = bodies.segment(ju);
+        let mut sj = segs[ju];
         sj.center = si.center + rel;
         let floor = -0.5 * si.thick.min(sj.thick);
         for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
@@ -483,6 +500,7 @@ fn body_pass(
     let half_t = 0.5 * si.thick;
     for e in [e1, e2] {
         let mut push = |delta: f64, wn: V2| {
+            out.wall_gap = out.wall_gap.min(-delta);
             if delta > 0.0 {
                 let f = -wn * (ff.k_n * delta);
                 let lever = e - si.center;
@@ -513,12 +531,13 @@ fn contact(
     j: usize,
     img: i32,
     bodies: &Bodies,
+    segs: &[Segment],
     cell: &Cell,
     ff: &ForceField,
     tang: &mut f64,
 ) -> ContactOut {
-    let si = bodies.segment(i);
-    let mut sj = bodies.segment(j);
+    let si = segs[i];
+    let mut sj = segs[j];
     sj.center = cell.image(bodies.pos[j], img);
     let (pa, pb, _, _) = closest_points(&si, &sj);
     let dvec = pb - pa;
@@ -526,7 +545,10 @@ fn contact(
     let delta = 0.5 * (si.thick + sj.thick) - dist;
     if delta <= 0.0 || dist == 0.0 {
         *tang = 0.0;
-        return ContactOut::default();
+        return ContactOut {
+            gap: -delta,
+            ..ContactOut::default()
+        };
     }
     let nhat = dvec / dist;
     let that = V2::new(-nhat.y, nhat.x);
@@ -549,5 +571,6 @@ fn contact(
         lever_j,
         active: true,
         overlap_ratio: delta / si.thick.min(sj.thick),
+        gap: -delta,
     }
 }

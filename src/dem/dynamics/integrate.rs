@@ -19,7 +19,9 @@ pub struct Integrator {
     pub alpha: f64,
     /// Fraction f of the critical step.
     pub factor: f64,
-    /// Largest displacement of any point of a body per step, m.
+    /// Largest displacement of any point of a body per step, m. A body also moves at most
+    /// [`GAP_CAP`] of its smallest surface gap per step (but at least [`MIN_CAP`] of its
+    /// thickness), so light bodies slow down before they meet a stiff contact.
     pub cap: f64,
     /// Stiffness floor for bodies with no interaction, N/m².
     pub stiff_floor: f64,
@@ -35,6 +37,11 @@ pub struct Integrator {
     kr: Vec<f64>,
     ktop: f64,
 }
+
+/// Fraction of a body's smallest surface gap it may move in one step.
+const GAP_CAP: f64 = 0.2;
+/// Smallest per-step displacement cap, as a fraction of the body's thickness.
+const MIN_CAP: f64 = 0.02;
 
 /// Per-step decay of the effective stiffness.
 const STIFF_DECAY: f64 = 0.99;
@@ -148,10 +155,23 @@ impl Integrator {
             }
         }
         let dt = self.dt();
+        self.kt.resize(n, 0.0);
+        self.kr.resize(n, 0.0);
         for i in 0..n {
-            let m = self.mass(forces.stiff[i]);
+            // A body whose mass rises keeps its momentum, not its velocity: mass scaling must
+            // not inject kinetic energy.
+            let (kt0, kr0) = (self.kt[i], self.kr[i]);
+            self.kt[i] = forces.stiff[i].max(STIFF_DECAY * kt0);
+            self.kr[i] = forces.rot_stiff[i].max(STIFF_DECAY * kr0);
+            if self.kt[i] > kt0 && kt0 > 0.0 {
+                bodies.vel[i] *= kt0.max(self.stiff_floor) / self.kt[i].max(self.stiff_floor);
+            }
+            if self.kr[i] > kr0 && kr0 > 0.0 {
+                bodies.omega[i] *= kr0 / self.kr[i];
+            }
+            let m = self.mass(self.kt[i]);
             let inertia = self
-                .mass(forces.rot_stiff[i])
+                .mass(self.kr[i])
                 .max(m * bodies.half_len[i].powi(2) / 3.0);
             let f = forces.force[i];
             let mut v = bodies.vel[i];
@@ -160,8 +180,11 @@ impl Integrator {
             let mut w =
                 bodies.omega[i] + self.damp(forces.torque[i], bodies.omega[i]) / inertia * dt;
             let reach = v.norm() * dt + w.abs() * bodies.half_len[i] * dt;
-            if reach > self.cap {
-                let s = self.cap / reach;
+            let cap = self
+                .cap
+                .min((GAP_CAP * forces.min_gap[i]).max(MIN_CAP * bodies.thick[i]));
+            if reach > cap {
+                let s = cap / reach;
                 v *= s;
                 w *= s;
             }
