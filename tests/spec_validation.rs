@@ -81,5 +81,7 @@ fn canonical_form_ignores_explicit_defaults() {
             .unwrap();
     let c = JobSpec::parse(r#"{"mixture": {"montmorillonite_fraction": 0.3}}"#).unwrap();
     assert_eq!(a.canonical_hash(), b.canonical_hash());
+    let named = JobSpec::parse(r#"{"name": "my run"}"#).unwrap();
+    assert_eq!(a.canonical_hash(), named.canonical_hash());
     assert_ne!(a.canonical_hash(), c.canonical_hash());
 }

@@ -507,10 +507,13 @@ impl JobSpec {
         c
     }
 
-    /// A stable hex digest of the canonical form (SHA-256 of its JSON).
+    /// A stable hex digest of the computation a spec asks for: SHA-256 of the canonical form's
+    /// JSON without the name (a label, not an input of the computation).
     pub fn canonical_hash(&self) -> String {
         use sha2::Digest;
-        let json = serde_json::to_string(&self.canonical()).expect("spec serializes");
+        let mut c = self.canonical();
+        c.name.clear();
+        let json = serde_json::to_string(&c).expect("spec serializes");
         let digest = sha2::Sha256::digest(json.as_bytes());
         digest.iter().map(|b| format!("{b:02x}")).collect()
     }
