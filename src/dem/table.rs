@@ -62,12 +62,18 @@ impl PressureTable {
         let dx = 1.0 / NODES_PER_LN;
         let x0 = h_min.ln();
         let mut p = Vec::with_capacity(1024);
+        // Nodes run 3 past the cut-off so the slopes up to it are central differences.
+        let mut cut_node = None;
         loop {
             let h = (x0 + p.len() as f64 * dx).exp();
             let (ddl, att) = law.components(h);
             p.push(ddl - att);
-            let done = (ddl.abs() < tol && att.abs() < tol && p.len() > 8) || h >= h_cut_max;
-            if done {
+            if cut_node.is_none()
+                && ((ddl.abs() < tol && att.abs() < tol && p.len() > 8) || h >= h_cut_max)
+            {
+                cut_node = Some(p.len() - 1);
+            }
+            if cut_node.is_some_and(|c| p.len() > c + 3) {
                 break;
             }
         }
@@ -85,7 +91,7 @@ impl PressureTable {
             };
         }
         limit_monotone(dx, &p, &mut m);
-        let h_cut = (x0 + (n - 1) as f64 * dx).exp();
+        let h_cut = (x0 + cut_node.expect("loop sets it") as f64 * dx).exp();
         let mut max_stiffness: f64 = 0.0;
         for (i, mi) in m.iter().enumerate() {
             let h = (x0 + i as f64 * dx).exp();

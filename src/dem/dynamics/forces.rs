@@ -346,7 +346,39 @@ pub fn wrap_angle(a: f64) -> f64 {
     x
 }
 
+/// What a strip's ray meets: its distance λ, the target, the covered fraction of the strip and
+/// the position ξ (along the body's axis) of the centre of the covered part.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Hit {
+    lam: f64,
+    target: Target,
+    cover: f64,
+    xi: f64,
+}
+
+const NO_HIT: Hit = Hit {
+    lam: f64::INFINITY,
+    target: Target::None,
+    cover: 0.0,
+    xi: 0.0,
+};
+
+/// Keep the two nearest hits of a strip (slot pair), nearest first.
+#[inline]
+fn offer(slots: &mut [Hit], h: Hit) {
+    if h.lam < slots[0].lam {
+        slots[1] = slots[0];
+        slots[0] = h;
+    } else if h.lam < slots[1].lam {
+        slots[1] = h;
+    }
+}
+
 /// Body i's own pass: its strips against neighbours and walls, and its wall contacts.
+///
+/// A strip partly covered by a neighbour's face takes the covered fraction of its force, so
+/// forces change continuously as plates slide past each other's ends; the part a nearer face
+/// leaves uncovered goes to the next face behind it.
 #[allow(clippy::too_many_arguments)]
 fn body_pass(
     i: usize,
@@ -356,7 +388,7 @@ fn body_pass(
     tables: &PairTables,
     ff: &ForceField,
     inter: &Interactions,
-    best: &mut Vec<(f64, Target)>,
+    best: &mut Vec<Hit>,
     out: &mut BodyOut,
 ) {
     out.f = V2::zeros();
@@ -376,7 +408,7 @@ fn body_pass(
     let k = bodies.strips[i] as usize;
     let ds = 2.0 * a / k as f64;
     best.clear();
-    best.resize(2 * k, (f64::INFINITY, Target::None));
+    best.resize(4 * k, NO_HIT);
     let mi = bodies.mineral[i];
     for &(j, img) in inter.neighbours(i) {
         let ju = j as usize;
@@ -388,17 +420,29 @@ fn body_pass(
             let Some(f) = Facing::between(&si, &sj, rel, side) else {
                 continue;
             };
-            let k_lo = (((f.xi_lo + a) / ds) - 0.5).ceil().max(0.0) as usize;
-            let k_hi = ((((f.xi_hi + a) / ds) - 0.5).floor() as i64).min(k as i64 - 1);
-            if k_hi < k_lo as i64 {
-                continue;
-            }
-            for s in k_lo..=k_hi as usize {
-                let xi = -a + (s as f64 + 0.5) * ds;
+            // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi].
+            let k_lo = ((f.xi_lo + a) / ds).floor().max(0.0) as usize;
+            let k_hi = (((f.xi_hi + a) / ds).ceil() as usize).min(k);
+            for s in k_lo..k_hi {
+                let x0 = -a + s as f64 * ds;
+                let lo = x0.max(f.xi_lo);
+                let hi = (x0 + ds).min(f.xi_hi);
+                if hi <= lo {
+                    continue;
+                }
+                let xi = 0.5 * (lo + hi);
                 let lam = f.lambda0 + f.lambda1 * xi;
-                let slot = &mut best[side_idx * k + s];
-                if lam > floor && lam < slot.0 {
-                    *slot = (lam, Target::Body(j, img));
+                if lam > floor {
+                    let base = 2 * (side_idx * k + s);
+                    offer(
+                        &mut best[base..base + 2],
+                        Hit {
+                            lam,
+                            target: Target::Body(j, img),
+                            cover: (hi - lo) / ds,
+                            xi,
+                        },
+                    );
                 }
             }
         }
@@ -406,14 +450,23 @@ fn body_pass(
     // Walls: bottom (y = 0), top (y = top) and, without periodicity, x = 0 and x = width.
     for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
         let d = nrm * side;
-        let base = si.center + nrm * (side * 0.5 * si.thick);
+        let base_pt = si.center + nrm * (side * 0.5 * si.thick);
         for s in 0..k {
             let xi = -a + (s as f64 + 0.5) * ds;
-            let p = base + u * xi;
-            let slot = &mut best[side_idx * k + s];
+            let p = base_pt + u * xi;
+            let base = 2 * (side_idx * k + s);
+            let slots = &mut best[base..base + 2];
             let mut consider = |lam: f64, w: u8| {
-                if lam > -0.5 * si.thick && lam < slot.0 {
-                    *slot = (lam, Target::Wall(w));
+                if lam > -0.5 * si.thick {
+                    offer(
+                        slots,
+                        Hit {
+                            lam,
+                            target: Target::Wall(w),
+                            cover: 1.0,
+                            xi,
+                        },
+                    );
                 }
             };
             if d.y < -1e-3 {
@@ -431,66 +484,77 @@ fn body_pass(
         }
     }
     let mut last_partner = u32::MAX;
-    for (idx, &(lam, target)) in best.iter().enumerate() {
+    for (idx, pair) in best.chunks_exact(2).enumerate() {
         let side = if idx < k { 1.0 } else { -1.0 };
-        let s = idx % k;
         let d = nrm * side;
-        let xi = -a + (s as f64 + 0.5) * ds;
-        let lever = nrm * (side * 0.5 * si.thick) + u * xi;
-        match target {
-            Target::None => {}
-            Target::Body(j, img) => {
-                let ju = j as usize;
-                let t = tables.get(mi, bodies.mineral[ju]);
-                if lam >= t.h_cut {
-                    continue;
-                }
-                let (p, dp) = t.eval(lam);
-                let fm = 0.5 * p * ds;
-                let f = -d * fm;
-                out.f += f;
-                out.torque += cross(lever, f);
-                let kk = 0.5 * dp.abs() * ds;
-                out.stiff += kk;
-                out.rot_stiff += kk * lever.norm_squared();
-                out.scale += fm.abs();
-                let rel = cell.image(bodies.pos[ju], img) - si.center;
-                let lever_j = lever + d * lam - rel;
-                out.reactions.push(Reaction {
-                    j,
-                    f: -f,
-                    torque: cross(lever_j, -f),
-                    stiff: kk,
-                });
-                if j != last_partner {
-                    out.partners += 1;
-                    last_partner = j;
-                }
+        let first_cover = pair[0].cover;
+        for (rank, hit) in pair.iter().enumerate() {
+            let weight = if rank == 0 {
+                hit.cover
+            } else {
+                hit.cover.min(1.0 - first_cover)
+            };
+            if weight <= 0.0 {
+                continue;
             }
-            Target::Wall(w) => {
-                let t = tables.get(mi, mi);
-                let h = 2.0 * lam;
-                if h >= t.h_cut {
-                    continue;
+            let lam = hit.lam;
+            let lever = nrm * (side * 0.5 * si.thick) + u * hit.xi;
+            let dsw = ds * weight;
+            match hit.target {
+                Target::None => {}
+                Target::Body(j, img) => {
+                    let ju = j as usize;
+                    let t = tables.get(mi, bodies.mineral[ju]);
+                    if lam >= t.h_cut {
+                        continue;
+                    }
+                    let (p, dp) = t.eval(lam);
+                    let fm = 0.5 * p * dsw;
+                    let f = -d * fm;
+                    out.f += f;
+                    out.torque += cross(lever, f);
+                    let kk = 0.5 * dp.abs() * dsw;
+                    out.stiff += kk;
+                    out.rot_stiff += kk * lever.norm_squared();
+                    out.scale += fm.abs();
+                    let rel = cell.image(bodies.pos[ju], img) - si.center;
+                    let lever_j = lever + d * lam - rel;
+                    out.reactions.push(Reaction {
+                        j,
+                        f: -f,
+                        torque: cross(lever_j, -f),
+                        stiff: kk,
+                    });
+                    if j != last_partner {
+                        out.partners += 1;
+                        last_partner = j;
+                    }
                 }
-                let (p, dp) = t.eval(h);
-                let wn = match w {
-                    0 => V2::new(0.0, -1.0),
-                    1 => V2::new(0.0, 1.0),
-                    2 => V2::new(-1.0, 0.0),
-                    _ => V2::new(1.0, 0.0),
-                };
-                let c = d.dot(&wn);
-                let f = -wn * (p * ds * c);
-                out.f += f;
-                out.torque += cross(lever, f);
-                let kk = 2.0 * dp.abs() * ds * c * c;
-                out.stiff += kk;
-                out.rot_stiff += kk * lever.norm_squared();
-                out.scale += f.norm();
-                if w == 1 {
-                    out.top_f -= f.y;
-                    out.top_stiff += kk;
+                Target::Wall(w) => {
+                    let t = tables.get(mi, mi);
+                    let h = 2.0 * lam;
+                    if h >= t.h_cut {
+                        continue;
+                    }
+                    let (p, dp) = t.eval(h);
+                    let wn = match w {
+                        0 => V2::new(0.0, -1.0),
+                        1 => V2::new(0.0, 1.0),
+                        2 => V2::new(-1.0, 0.0),
+                        _ => V2::new(1.0, 0.0),
+                    };
+                    let c = d.dot(&wn);
+                    let f = -wn * (p * dsw * c);
+                    out.f += f;
+                    out.torque += cross(lever, f);
+                    let kk = 2.0 * dp.abs() * dsw * c * c;
+                    out.stiff += kk;
+                    out.rot_stiff += kk * lever.norm_squared();
+                    out.scale += f.norm();
+                    if w == 1 {
+                        out.top_f -= f.y;
+                        out.top_stiff += kk;
+                    }
                 }
             }
         }

@@ -170,9 +170,11 @@ impl Integrator {
                 bodies.omega[i] *= kr0 / self.kr[i];
             }
             let m = self.mass(self.kt[i]);
-            let inertia = self
-                .mass(self.kr[i])
-                .max(m * bodies.half_len[i].powi(2) / 3.0);
+            // The rotational stiffness floor is the translational one times a²/3 (N·m/m),
+            // not the translational floor itself: units matter here.
+            let a2 = bodies.half_len[i].powi(2) / 3.0;
+            let c = 0.5 / self.factor;
+            let inertia = (self.kr[i].max(self.stiff_floor * a2) * c * c).max(m * a2);
             let f = forces.force[i];
             let mut v = bodies.vel[i];
             v.x += self.damp(f.x, v.x) / m * dt;
