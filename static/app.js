@@ -1,0 +1,720 @@
+// The claydem page: job list with live progress, a job's view, the submit form, the predict panel.
+
+import { api, ApiError, getToken, setToken } from "./api.js";
+import { renderPlot } from "./plot.js";
+
+const $ = (sel) => document.querySelector(sel);
+const ACTIVE = new Set(["queued", "running"]);
+const MAX_STREAMS = 4; // EventSource connections kept open at once (browsers allow ~6 per host)
+
+const state = {
+  page: 1,
+  pages: null,
+  status: "",
+  jobs: [], // the current page of the list
+  current: null, // id of the job in the job view
+  currentJob: null,
+  streams: new Map(), // id -> EventSource
+  live: new Map(), // id -> latest progress {fraction, stage, stages, ...}
+  pollTimer: null,
+};
+
+// ---------------------------------------------------------------- helpers
+
+function text(node, value) {
+  node.textContent = value == null ? "" : String(value);
+  return node;
+}
+
+function h(tag, attrs = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === undefined || v === null || v === false) continue;
+    if (k === "class") node.className = v;
+    else if (k === "dataset") Object.assign(node.dataset, v);
+    else node.setAttribute(k, v === true ? "" : String(v));
+  }
+  for (const c of children) if (c !== undefined && c !== null) node.append(c);
+  return node;
+}
+
+function fmtNum(v, digits = 3) {
+  return typeof v === "number" && Number.isFinite(v) ? String(Number(v.toPrecision(digits))) : "–";
+}
+
+function fmtSeconds(s) {
+  if (typeof s !== "number" || !Number.isFinite(s)) return "–";
+  if (s < 1) return `${(s * 1000).toFixed(0)} ms`;
+  if (s < 60) return `${s.toFixed(1)} s`;
+  const m = Math.floor(s / 60);
+  return `${m} min ${Math.round(s - 60 * m)} s`;
+}
+
+function parseTime(t) {
+  if (t == null) return null;
+  if (typeof t === "number") return t > 1e12 ? t : t * 1000;
+  const ms = Date.parse(t);
+  return Number.isFinite(ms) ? ms : null;
+}
+
+/** The spec of a job, whether the server nests it under `spec` or not. */
+function specOf(job) {
+  return job.spec || job.request || {};
+}
+
+function jobName(job) {
+  const s = specOf(job);
+  return job.name || s.name || `job ${String(job.id).slice(0, 8)}`;
+}
+
+/** Progress 0..1 of a job from its latest event or its record. */
+function progressOf(job) {
+  if (job.status === "done") return 1;
+  const live = state.live.get(job.id);
+  if (live && typeof live.fraction === "number") return live.fraction;
+  const p = job.progress;
+  if (typeof p === "number") return p;
+  if (p && typeof p.fraction === "number") return p.fraction;
+  return 0;
+}
+
+function stageText(job) {
+  const live = state.live.get(job.id);
+  const p = live || (job.progress && typeof job.progress === "object" ? job.progress : null);
+  let stage = p && typeof p.stage === "number" ? p.stage : job.stage;
+  let stages = p && typeof p.stages === "number" ? p.stages : job.stages;
+  if (job.current_stage && typeof job.current_stage === "object") {
+    stage = job.current_stage.stage ?? job.current_stage.index ?? stage;
+    stages = job.current_stage.stages ?? stages;
+  } else if (typeof job.current_stage === "number") {
+    stage = job.current_stage;
+  }
+  if (typeof stage !== "number") return "";
+  return stages ? `stage ${stage + 1} of ${stages}` : `stage ${stage + 1}`;
+}
+
+function wallTimeOf(job) {
+  const r = job.result;
+  if (r && typeof r.wall_time_s === "number") return r.wall_time_s;
+  if (typeof job.wall_time_s === "number") return job.wall_time_s;
+  const start = parseTime(job.started_at);
+  if (start == null) return null;
+  const end = parseTime(job.finished_at) ?? (ACTIVE.has(job.status) ? Date.now() : null);
+  return end == null ? null : Math.max(0, (end - start) / 1000);
+}
+
+function errorText(job) {
+  const e = job.error;
+  if (!e) return "";
+  if (typeof e === "string") return e;
+  return e.message || e.error || JSON.stringify(e);
+}
+
+// ---------------------------------------------------------------- token
+
+function initToken() {
+  const input = $("#token");
+  input.value = getToken();
+  $("#token-form").addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    setToken(input.value.trim());
+    text($("#token-note"), input.value.trim() ? "Token saved for this tab." : "No token set.");
+  });
+  $("#token-clear").addEventListener("click", () => {
+    input.value = "";
+    setToken("");
+    text($("#token-note"), "Token forgotten.");
+  });
+}
+
+function authProblem(err) {
+  if (err instanceof ApiError && (err.status === 401 || err.status === 403)) {
+    const msg = getToken()
+      ? "The server refused the API token. Check it in the token field at the top."
+      : "This server needs an API token: enter it in the token field at the top.";
+    text($("#token-note"), msg);
+    return msg;
+  }
+  return null;
+}
+
+// ---------------------------------------------------------------- job list
+
+function statusBadge(status) {
+  return h("span", { class: `status status-${status}` }, status || "?");
+}
+
+function progressCell(job) {
+  const frac = progressOf(job);
+  const pct = Math.round(frac * 100);
+  const bar = h("progress", {
+    max: "1",
+    value: String(frac),
+    "aria-label": `Progress of ${jobName(job)}`,
+    dataset: { job: job.id },
+  });
+  return h("td", { class: "progress-cell" }, bar, h("span", { class: "pct", dataset: { pct: job.id } }, `${pct} %`));
+}
+
+function renderJobs() {
+  const rows = $("#job-rows");
+  const frag = document.createDocumentFragment();
+  for (const job of state.jobs) {
+    const s = specOf(job);
+    const frac = s.mixture?.montmorillonite_fraction ?? job.montmorillonite_fraction;
+    const conc = s.fluid?.concentration_mol_per_l ?? job.concentration_mol_per_l;
+    const model = s.model || job.model || "–";
+    const tr = h(
+      "tr",
+      { dataset: { id: job.id, status: job.status }, class: job.id === state.current ? "selected" : "" },
+      h("td", {}, h("a", { href: `#/jobs/${encodeURIComponent(job.id)}`, class: "job-link" }, jobName(job))),
+      h("td", { class: "num" }, fmtNum(frac)),
+      h("td", { class: "num" }, fmtNum(conc)),
+      h("td", {}, model),
+      h("td", {}, statusBadge(job.status)),
+      progressCell(job),
+      h("td", { class: "num wall" }, fmtSeconds(wallTimeOf(job))),
+    );
+    frag.append(tr);
+  }
+  rows.replaceChildren(frag);
+  $("#jobs-empty").hidden = state.jobs.length > 0;
+  $("#page-prev").disabled = state.page <= 1;
+  $("#page-next").disabled = state.pages != null ? state.page >= state.pages : state.jobs.length === 0;
+  text($("#page-label"), state.pages ? `page ${state.page} of ${state.pages}` : `page ${state.page}`);
+}
+
+function listOf(data) {
+  if (Array.isArray(data)) return { jobs: data };
+  const jobs = data.jobs || data.items || data.data || [];
+  let pages = data.pages ?? data.total_pages ?? null;
+  if (pages == null && typeof data.total === "number") {
+    const size = data.per_page ?? data.page_size ?? data.limit ?? null;
+    if (size) pages = Math.max(1, Math.ceil(data.total / size));
+  }
+  return { jobs, pages, hasMore: data.has_more ?? data.next_page != null ? Boolean(data.has_more ?? data.next_page) : null };
+}
+
+async function refreshJobs() {
+  try {
+    const data = await api.listJobs(state.status, state.page);
+    const { jobs, pages, hasMore } = listOf(data);
+    state.jobs = jobs;
+    state.pages = pages ?? (hasMore === false ? state.page : hasMore === true ? state.page + 1 : null);
+    text($("#jobs-error"), "");
+    renderJobs();
+    syncStreams();
+  } catch (err) {
+    text($("#jobs-error"), `Could not load the job list: ${err.message}`);
+  }
+  schedulePoll();
+}
+
+function schedulePoll() {
+  clearTimeout(state.pollTimer);
+  const busy = state.jobs.some((j) => ACTIVE.has(j.status));
+  state.pollTimer = setTimeout(refreshJobs, busy ? 2000 : 8000);
+}
+
+/** Update one job's progress bar (list and view) without redrawing anything else. */
+function paintProgress(id) {
+  const job = state.jobs.find((j) => j.id === id) || (state.currentJob?.id === id ? state.currentJob : null);
+  if (!job) return;
+  const frac = progressOf(job);
+  for (const bar of document.querySelectorAll(`progress[data-job="${CSS.escape(id)}"]`)) bar.value = frac;
+  for (const pct of document.querySelectorAll(`[data-pct="${CSS.escape(id)}"]`)) text(pct, `${Math.round(frac * 100)} %`);
+  if (state.current === id) paintViewProgress(job);
+}
+
+// ---------------------------------------------------------------- live events (SSE)
+
+function parseData(ev) {
+  try {
+    return ev.data ? JSON.parse(ev.data) : {};
+  } catch {
+    return { message: ev.data };
+  }
+}
+
+function findJob(id) {
+  return state.jobs.find((j) => j.id === id) || (state.currentJob?.id === id ? state.currentJob : null);
+}
+
+function onProgress(id, data) {
+  const p = data.progress && typeof data.progress === "object" ? data.progress : data;
+  const fraction = typeof p.fraction === "number" ? p.fraction : typeof data.progress === "number" ? data.progress : null;
+  state.live.set(id, { ...p, fraction: fraction ?? state.live.get(id)?.fraction ?? 0 });
+  const job = findJob(id);
+  if (job && job.status === "queued") {
+    job.status = "running";
+    const row = document.querySelector(`tr[data-id="${CSS.escape(id)}"] .status`);
+    if (row) {
+      row.className = "status status-running";
+      text(row, "running");
+    }
+  }
+  paintProgress(id);
+}
+
+function onFinal(id) {
+  closeStream(id);
+  refreshJobs();
+  if (state.current === id) loadJob(id, { keepFocus: true });
+}
+
+function openStream(id) {
+  if (state.streams.has(id)) return;
+  const es = new EventSource(api.eventsUrl(id));
+  state.streams.set(id, es);
+  const progress = (ev) => onProgress(id, parseData(ev));
+  const final = (ev) => {
+    const d = parseData(ev);
+    if (d && typeof d.status === "string" && ACTIVE.has(d.status) && !d.result && !d.error) {
+      onProgress(id, d);
+      return;
+    }
+    if (d && (d.result || (d.status === "done" && d.status))) state.live.set(id, { fraction: 1 });
+    onFinal(id);
+  };
+  es.addEventListener("progress", progress);
+  for (const name of ["done", "result", "final", "finished", "end", "complete", "failed", "cancelled"]) {
+    es.addEventListener(name, final);
+  }
+  // A named `error` event carries data; the connection's own error event does not.
+  es.addEventListener("error", (ev) => {
+    if (ev.data !== undefined) {
+      final(ev);
+    } else if (es.readyState === EventSource.CLOSED) {
+      closeStream(id);
+      refreshJobs();
+    }
+  });
+  es.addEventListener("message", (ev) => {
+    const d = parseData(ev);
+    const kind = d.type || d.event || d.kind;
+    if (kind === "progress" || (kind == null && typeof d.fraction === "number" && !d.result)) progress(ev);
+    else final(ev);
+  });
+}
+
+function closeStream(id) {
+  const es = state.streams.get(id);
+  if (es) {
+    es.close();
+    state.streams.delete(id);
+  }
+}
+
+/** Keep an event stream open for the shown job and the first active jobs of the list. */
+function syncStreams() {
+  const want = [];
+  if (state.currentJob && ACTIVE.has(state.currentJob.status)) want.push(state.currentJob.id);
+  const active = state.jobs.filter((j) => ACTIVE.has(j.status));
+  active.sort((a, b) => (a.status === b.status ? 0 : a.status === "running" ? -1 : 1));
+  for (const j of active) if (want.length < MAX_STREAMS && !want.includes(j.id)) want.push(j.id);
+  for (const id of [...state.streams.keys()]) if (!want.includes(id)) closeStream(id);
+  for (const id of want) openStream(id);
+}
+
+// ---------------------------------------------------------------- job view
+
+function paintViewProgress(job) {
+  const frac = progressOf(job);
+  const bar = $("#jv-progress");
+  bar.value = frac;
+  bar.dataset.job = job.id;
+  const pct = $("#jv-progress-text");
+  pct.dataset.pct = job.id;
+  text(pct, `${Math.round(frac * 100)} %`);
+  const st = $("#jv-status");
+  st.className = `status status-${job.status}`;
+  text(st, job.status);
+  text($("#jv-stage"), ACTIVE.has(job.status) ? stageText(job) : "");
+  $("#cancel-btn").hidden = !ACTIVE.has(job.status);
+  $("#delete-btn").hidden = ACTIVE.has(job.status);
+}
+
+function renderIndex(node, label, fit, what) {
+  if (!fit) {
+    text(node, `${label}: not available (${what})`);
+    return;
+  }
+  node.replaceChildren(
+    h("strong", {}, `${label} = ${fit.value.toFixed(3)}`),
+    ` over ${fmtNum(fit.from_kpa, 4)}–${fmtNum(fit.to_kpa, 4)} kPa, ${fit.points} points, R² = ${fit.r2.toFixed(4)}`,
+  );
+}
+
+function renderStages(curve) {
+  const frag = document.createDocumentFragment();
+  curve.forEach((p, i) => {
+    frag.append(
+      h(
+        "tr",
+        { class: p.converged === false ? "unconverged" : "" },
+        h("td", { class: "num" }, String(i + 1)),
+        h("td", {}, p.branch),
+        h("td", { class: "num" }, fmtNum(p.stress_kpa, 5)),
+        h("td", { class: "num" }, fmtNum(p.measured_stress_kpa, 4)),
+        h("td", { class: "num" }, typeof p.void_ratio === "number" ? p.void_ratio.toFixed(4) : "–"),
+        h("td", { class: "num" }, p.steps == null ? "–" : Number(p.steps).toLocaleString("en-US")),
+        h("td", {}, p.converged === false ? `no${p.reason ? ` — ${p.reason}` : ""}` : "yes"),
+      ),
+    );
+  });
+  $("#stage-rows").replaceChildren(frag);
+}
+
+let plotObserver = null;
+
+function renderJobView(job) {
+  state.currentJob = job;
+  $("#job-view").hidden = false;
+  text($("#job-h"), jobName(job));
+  paintViewProgress(job);
+  const wall = wallTimeOf(job);
+  text($("#jv-wall"), wall == null ? "" : `wall time ${fmtSeconds(wall)}`);
+
+  const err = errorText(job);
+  const errBox = $("#jv-error");
+  errBox.hidden = !(err && job.status !== "done");
+  text(errBox, err ? `${job.status === "cancelled" ? "Cancelled" : "Failed"}: ${err}` : "");
+
+  const result = job.result;
+  const warnings = (result && result.warnings) || [];
+  const wl = $("#jv-warnings");
+  wl.replaceChildren(...warnings.map((w) => h("li", {}, w)));
+  wl.hidden = warnings.length === 0;
+
+  const box = $("#jv-result");
+  if (result && Array.isArray(result.curve)) {
+    box.hidden = false;
+    renderIndex($("#jv-cc"), "Cc", result.cc, "fewer than two loading stages");
+    renderIndex($("#jv-cs"), "Cs", result.cs, "no unloading stages");
+    renderStages(result.curve);
+    $("#dl-json").href = api.resultUrl(job.id);
+    $("#dl-json").setAttribute("download", `claydem-${job.id}.json`);
+    $("#dl-csv").href = api.csvUrl(job.id);
+    $("#dl-csv").setAttribute("download", `claydem-${job.id}.csv`);
+    const plot = $("#plot");
+    renderPlot(plot, result);
+    if (plotObserver) plotObserver.disconnect();
+    let lastWidth = plot.clientWidth;
+    plotObserver = new ResizeObserver(() => {
+      if (Math.abs(plot.clientWidth - lastWidth) > 4 && state.currentJob === job) {
+        lastWidth = plot.clientWidth;
+        renderPlot(plot, result);
+      }
+    });
+    plotObserver.observe(plot);
+  } else {
+    box.hidden = true;
+  }
+  text($("#jv-spec"), JSON.stringify(specOf(job), null, 2));
+  for (const tr of document.querySelectorAll("#job-rows tr")) tr.classList.toggle("selected", tr.dataset.id === job.id);
+  syncStreams();
+}
+
+async function loadJob(id, { keepFocus = false } = {}) {
+  state.current = id;
+  try {
+    let job = await api.getJob(id);
+    if (job.job) job = job.job;
+    if (state.current !== id) return;
+    if (job.status === "done" && !job.result) {
+      try {
+        job.result = await api.getResult(id);
+      } catch {
+        // Shown without the curve; the list still updates.
+      }
+    }
+    renderJobView(job);
+    if (!keepFocus) $("#job-h").focus();
+  } catch (err) {
+    $("#job-view").hidden = false;
+    text($("#job-h"), "Job");
+    const errBox = $("#jv-error");
+    errBox.hidden = false;
+    text(errBox, err instanceof ApiError && err.status === 404 ? "No such job (it may have been deleted)." : `Could not load the job: ${err.message}`);
+    $("#jv-result").hidden = true;
+    $("#cancel-btn").hidden = true;
+    $("#delete-btn").hidden = true;
+  }
+}
+
+function closeJobView() {
+  state.current = null;
+  state.currentJob = null;
+  $("#job-view").hidden = true;
+  for (const tr of document.querySelectorAll("#job-rows tr.selected")) tr.classList.remove("selected");
+  syncStreams();
+}
+
+function initJobView() {
+  $("#job-h").setAttribute("tabindex", "-1");
+  $("#close-btn").addEventListener("click", () => {
+    location.hash = "#/";
+  });
+  $("#cancel-btn").addEventListener("click", async () => {
+    const id = state.current;
+    if (!id) return;
+    const btn = $("#cancel-btn");
+    btn.disabled = true;
+    try {
+      await api.cancel(id);
+      await loadJob(id, { keepFocus: true });
+      refreshJobs();
+    } catch (err) {
+      const box = $("#jv-error");
+      box.hidden = false;
+      text(box, authProblem(err) || `Could not cancel: ${err.message}`);
+    } finally {
+      btn.disabled = false;
+    }
+  });
+  $("#delete-btn").addEventListener("click", async () => {
+    const id = state.current;
+    if (!id || !confirm("Delete this job and its result?")) return;
+    try {
+      await api.remove(id);
+      location.hash = "#/";
+      refreshJobs();
+    } catch (err) {
+      const box = $("#jv-error");
+      box.hidden = false;
+      text(box, authProblem(err) || `Could not delete: ${err.message}`);
+    }
+  });
+}
+
+// ---------------------------------------------------------------- routing
+
+function route() {
+  const m = location.hash.match(/^#\/jobs\/(.+)$/);
+  if (m) loadJob(decodeURIComponent(m[1]));
+  else closeJobView();
+}
+
+// ---------------------------------------------------------------- submit form
+
+function clearErrors() {
+  for (const p of document.querySelectorAll("#job-form .field-error")) text(p, "");
+  for (const c of document.querySelectorAll("#job-form [aria-invalid]")) c.removeAttribute("aria-invalid");
+}
+
+/** Show `message` beside the field whose error slot names `pointer` (or the longest prefix). */
+function showFieldError(pointer, message) {
+  const slots = [...document.querySelectorAll("#job-form .field-error[data-pointer]")];
+  let slot = slots.find((s) => s.dataset.pointer === pointer);
+  if (!slot && pointer) {
+    slot = slots
+      .filter((s) => pointer.startsWith(`${s.dataset.pointer}/`) || s.dataset.pointer.startsWith(`${pointer}/`))
+      .sort((a, b) => b.dataset.pointer.length - a.dataset.pointer.length)[0];
+  }
+  if (!slot) {
+    text($("#err-form"), pointer ? `${pointer}: ${message}` : message);
+    return null;
+  }
+  text(slot, message);
+  const control = slot.closest(".field")?.querySelector("input, select") || null;
+  const owner = document.querySelector(`[aria-describedby~="${slot.id}"]`);
+  const target = owner && owner.matches("input, select") ? owner : control;
+  if (target) target.setAttribute("aria-invalid", "true");
+  return target;
+}
+
+function numberField(id, pointer, errors) {
+  const input = $(id);
+  const raw = input.value.trim();
+  if (raw === "") return undefined;
+  const v = Number(raw);
+  if (!Number.isFinite(v)) {
+    errors.push([pointer, "enter a number"]);
+    return undefined;
+  }
+  return v;
+}
+
+function buildSpec() {
+  const errors = [];
+  const name = $("#f-name").value.trim();
+  const fraction = numberField("#f-fraction", "/mixture/montmorillonite_fraction", errors);
+  const conc = numberField("#f-concentration", "/fluid/concentration_mol_per_l", errors);
+  const particles = numberField("#f-particles", "/sample/particles", errors);
+  const model = document.querySelector('input[name="model"]:checked')?.value || "theory";
+  const spec = {
+    model,
+    mixture: {},
+    fluid: {
+      valence: Number($("#f-valence").value),
+      boundary_condition: $("#f-bc").value,
+    },
+    minerals: { montmorillonite: { flexible: $("#f-flexible").checked } },
+    van_der_waals: $("#f-vdw").checked,
+    sample: {},
+  };
+  if (name) spec.name = name;
+  if (fraction !== undefined) spec.mixture.montmorillonite_fraction = fraction;
+  if (conc !== undefined) spec.fluid.concentration_mol_per_l = conc;
+  if (particles !== undefined) spec.sample.particles = particles;
+  return { spec, errors };
+}
+
+function initForm() {
+  const form = $("#job-form");
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    clearErrors();
+    const status = $("#submit-status");
+    const { spec, errors } = buildSpec();
+    if (errors.length) {
+      let first = null;
+      for (const [ptr, msg] of errors) first = showFieldError(ptr, msg) || first;
+      text(status, "Fix the marked field.");
+      if (first) first.focus();
+      return;
+    }
+    const btn = $("#submit-btn");
+    btn.disabled = true;
+    text(status, "Submitting…");
+    try {
+      const { status: code, data } = await api.submit(spec);
+      const job = data.job || data;
+      text(status, code === 200 ? "Same spec as an earlier job: showing its result." : "Job submitted.");
+      state.page = 1;
+      refreshJobs();
+      if (job && job.id) location.hash = `#/jobs/${encodeURIComponent(job.id)}`;
+    } catch (err) {
+      const auth = authProblem(err);
+      if (auth) {
+        text($("#err-form"), auth);
+        text(status, "");
+        $("#token").focus();
+      } else if (err instanceof ApiError && err.status < 500 && err.body && (err.field !== undefined || err.body.error)) {
+        const target = showFieldError(err.field || "", err.message);
+        text(status, "The server refused the spec.");
+        if (target) target.focus();
+      } else {
+        text($("#err-form"), `Could not submit: ${err.message}`);
+        text(status, "");
+      }
+    } finally {
+      btn.disabled = false;
+    }
+  });
+  // Editing a field clears its error.
+  form.addEventListener("input", (ev) => {
+    const t = ev.target;
+    if (t.getAttribute("aria-invalid")) {
+      t.removeAttribute("aria-invalid");
+      const ids = (t.getAttribute("aria-describedby") || "").split(/\s+/);
+      for (const id of ids) if (id) text(document.getElementById(id), "");
+    }
+  });
+}
+
+// ---------------------------------------------------------------- predict panel
+
+function predictParams(fraction) {
+  const { spec } = buildSpec();
+  return {
+    montmorillonite_fraction: fraction,
+    concentration_mol_per_l: spec.fluid.concentration_mol_per_l,
+    valence: spec.fluid.valence,
+    boundary_condition: spec.fluid.boundary_condition,
+    van_der_waals: spec.van_der_waals,
+  };
+}
+
+function showPrediction(d) {
+  const num = (v) => (typeof v === "number" ? v.toFixed(3) : v && typeof v.value === "number" ? v.value.toFixed(3) : "–");
+  text($("#p-cc"), num(d.cc));
+  text($("#p-cs"), num(d.cs));
+  const src = d.source;
+  text($("#p-source"), typeof src === "string" ? src : src ? src.kind || src.name || JSON.stringify(src) : "–");
+  text($("#p-error"), "");
+}
+
+async function initPredict() {
+  const panel = $("#predict");
+  const slider = $("#p-fraction");
+  const out = $("#p-fraction-out");
+  let seq = 0;
+  const ask = async () => {
+    const mine = ++seq;
+    const f = Number(slider.value);
+    text(out, f.toFixed(2));
+    try {
+      const d = await api.predict(predictParams(f));
+      if (mine === seq) showPrediction(d);
+    } catch (err) {
+      if (mine === seq) text($("#p-error"), err.message);
+    }
+  };
+  try {
+    const d = await api.predict(predictParams(Number(slider.value)));
+    panel.hidden = false;
+    showPrediction(d);
+  } catch (err) {
+    // Only a route that answers shows the panel: 404 / 405 mean the server has none yet.
+    if (err instanceof ApiError && err.status !== 404 && err.status !== 405 && err.status < 500) {
+      panel.hidden = false;
+      text($("#p-error"), err.message);
+    } else {
+      return;
+    }
+  }
+  let timer = null;
+  slider.addEventListener("input", () => {
+    text(out, Number(slider.value).toFixed(2));
+    clearTimeout(timer);
+    timer = setTimeout(ask, 120);
+  });
+  for (const id of ["#f-concentration", "#f-valence", "#f-bc", "#f-vdw"]) {
+    $(id).addEventListener("change", () => {
+      clearTimeout(timer);
+      timer = setTimeout(ask, 120);
+    });
+  }
+}
+
+// ---------------------------------------------------------------- start
+
+function init() {
+  initToken();
+  initForm();
+  initJobView();
+  $("#status-filter").addEventListener("change", (ev) => {
+    state.status = ev.target.value;
+    state.page = 1;
+    refreshJobs();
+  });
+  $("#page-prev").addEventListener("click", () => {
+    if (state.page > 1) {
+      state.page -= 1;
+      refreshJobs();
+    }
+  });
+  $("#page-next").addEventListener("click", () => {
+    state.page += 1;
+    refreshJobs();
+  });
+  window.addEventListener("hashchange", route);
+  document.addEventListener("visibilitychange", () => {
+    if (!document.hidden) refreshJobs();
+  });
+  // Wall times of running jobs tick every second.
+  setInterval(() => {
+    for (const job of state.jobs) {
+      if (job.status !== "running") continue;
+      const cell = document.querySelector(`tr[data-id="${CSS.escape(job.id)}"] .wall`);
+      if (cell) text(cell, fmtSeconds(wallTimeOf(job)));
+    }
+  }, 1000);
+  refreshJobs();
+  route();
+  initPredict();
+  document.documentElement.dataset.ready = "true";
+}
+
+init();
