@@ -5,6 +5,7 @@ import { renderPlot } from "./plot.js";
 
 const $ = (sel) => document.querySelector(sel);
 const ACTIVE = new Set(["queued", "running"]);
+const DONE = new Set(["succeeded", "done"]);
 const MAX_STREAMS = 4; // EventSource connections kept open at once (browsers allow ~6 per host)
 
 const state = {
@@ -16,6 +17,7 @@ const state = {
   currentJob: null,
   streams: new Map(), // id -> EventSource
   live: new Map(), // id -> latest progress {fraction, stage, stages, ...}
+  specs: new Map(), // id -> spec (the list's summaries carry no spec; a spec never changes)
   pollTimer: null,
 };
 
@@ -59,7 +61,7 @@ function parseTime(t) {
 
 /** The spec of a job, whether the server nests it under `spec` or not. */
 function specOf(job) {
-  return job.spec || job.request || {};
+  return job.spec || state.specs.get(job.id) || {};
 }
 
 function jobName(job) {
@@ -69,7 +71,7 @@ function jobName(job) {
 
 /** Progress 0..1 of a job from its latest event or its record. */
 function progressOf(job) {
-  if (job.status === "done") return 1;
+  if (DONE.has(job.status)) return 1;
   const live = state.live.get(job.id);
   if (live && typeof live.fraction === "number") return live.fraction;
   const p = job.progress;
@@ -169,7 +171,7 @@ function renderJobs() {
       { dataset: { id: job.id, status: job.status }, class: job.id === state.current ? "selected" : "" },
       h("td", {}, h("a", { href: `#/jobs/${encodeURIComponent(job.id)}`, class: "job-link" }, jobName(job))),
       h("td", { class: "num" }, fmtNum(frac)),
-      h("td", { class: "num" }, fmtNum(conc)),
+      h("td", { class: "num conc" }, fmtNum(conc)),
       h("td", {}, model),
       h("td", {}, statusBadge(job.status)),
       progressCell(job),
@@ -204,10 +206,33 @@ async function refreshJobs() {
     text($("#jobs-error"), "");
     renderJobs();
     syncStreams();
+    fetchSpecs();
   } catch (err) {
     text($("#jobs-error"), `Could not load the job list: ${err.message}`);
   }
   schedulePoll();
+}
+
+/** Fetch the specs the list has not seen yet (for the concentration column), one at a time. */
+let fetchingSpecs = false;
+async function fetchSpecs() {
+  if (fetchingSpecs) return;
+  fetchingSpecs = true;
+  try {
+    for (const job of [...state.jobs]) {
+      if (job.spec || state.specs.has(job.id)) continue;
+      try {
+        const full = await api.getJob(job.id);
+        state.specs.set(job.id, full.spec || {});
+      } catch {
+        state.specs.set(job.id, {});
+      }
+      const cell = document.querySelector(`tr[data-id="${CSS.escape(job.id)}"] .conc`);
+      if (cell) text(cell, fmtNum(specOf(job).fluid?.concentration_mol_per_l));
+    }
+  } finally {
+    fetchingSpecs = false;
+  }
 }
 
 function schedulePoll() {
@@ -240,17 +265,21 @@ function findJob(id) {
   return state.jobs.find((j) => j.id === id) || (state.currentJob?.id === id ? state.currentJob : null);
 }
 
+// A `progress` event: {job, status, fraction, current: {stage, stages, step, ...} | null}.
 function onProgress(id, data) {
-  const p = data.progress && typeof data.progress === "object" ? data.progress : data;
-  const fraction = typeof p.fraction === "number" ? p.fraction : typeof data.progress === "number" ? data.progress : null;
-  state.live.set(id, { ...p, fraction: fraction ?? state.live.get(id)?.fraction ?? 0 });
+  const detail = data.current && typeof data.current === "object" ? data.current : {};
+  const fraction = typeof data.fraction === "number" ? data.fraction : detail.fraction;
+  state.live.set(id, { ...detail, fraction: fraction ?? state.live.get(id)?.fraction ?? 0 });
   const job = findJob(id);
-  if (job && job.status === "queued") {
-    job.status = "running";
-    const row = document.querySelector(`tr[data-id="${CSS.escape(id)}"] .status`);
+  const status = typeof data.status === "string" ? data.status : null;
+  if (job && status && ACTIVE.has(status) && job.status !== status) {
+    job.status = status;
+    const row = document.querySelector(`tr[data-id="${CSS.escape(id)}"]`);
     if (row) {
-      row.className = "status status-running";
-      text(row, "running");
+      row.dataset.status = status;
+      const badge = row.querySelector(".status");
+      badge.className = `status status-${status}`;
+      text(badge, status);
     }
   }
   paintProgress(id);
@@ -267,19 +296,14 @@ function openStream(id) {
   const es = new EventSource(api.eventsUrl(id));
   state.streams.set(id, es);
   const progress = (ev) => onProgress(id, parseData(ev));
+  // The final event: `result` (the result JSON) or `error` ({status, error}); then the stream ends.
   const final = (ev) => {
     const d = parseData(ev);
-    if (d && typeof d.status === "string" && ACTIVE.has(d.status) && !d.result && !d.error) {
-      onProgress(id, d);
-      return;
-    }
-    if (d && (d.result || (d.status === "done" && d.status))) state.live.set(id, { fraction: 1 });
+    if (d && Array.isArray(d.curve)) state.live.set(id, { fraction: 1 });
     onFinal(id);
   };
   es.addEventListener("progress", progress);
-  for (const name of ["done", "result", "final", "finished", "end", "complete", "failed", "cancelled"]) {
-    es.addEventListener(name, final);
-  }
+  es.addEventListener("result", final);
   // A named `error` event carries data; the connection's own error event does not.
   es.addEventListener("error", (ev) => {
     if (ev.data !== undefined) {
@@ -288,12 +312,6 @@ function openStream(id) {
       closeStream(id);
       refreshJobs();
     }
-  });
-  es.addEventListener("message", (ev) => {
-    const d = parseData(ev);
-    const kind = d.type || d.event || d.kind;
-    if (kind === "progress" || (kind == null && typeof d.fraction === "number" && !d.result)) progress(ev);
-    else final(ev);
   });
 }
 
@@ -369,6 +387,7 @@ let plotObserver = null;
 
 function renderJobView(job) {
   state.currentJob = job;
+  if (job.spec) state.specs.set(job.id, job.spec);
   $("#job-view").hidden = false;
   text($("#job-h"), jobName(job));
   paintViewProgress(job);
@@ -377,8 +396,13 @@ function renderJobView(job) {
 
   const err = errorText(job);
   const errBox = $("#jv-error");
-  errBox.hidden = !(err && job.status !== "done");
-  text(errBox, err ? `${job.status === "cancelled" ? "Cancelled" : "Failed"}: ${err}` : "");
+  errBox.hidden = !(err && !DONE.has(job.status));
+  if (job.status === "cancelled") {
+    errBox.hidden = false;
+    text(errBox, err && err !== "cancelled" ? `Cancelled: ${err}` : "This job was cancelled.");
+  } else {
+    text(errBox, err ? `Failed: ${err}` : "");
+  }
 
   const result = job.result;
   const warnings = (result && result.warnings) || [];
@@ -421,7 +445,7 @@ async function loadJob(id, { keepFocus = false } = {}) {
     let job = await api.getJob(id);
     if (job.job) job = job.job;
     if (state.current !== id) return;
-    if (job.status === "done" && !job.result) {
+    if (DONE.has(job.status) && !job.result) {
       try {
         job.result = await api.getResult(id);
       } catch {

@@ -23,21 +23,32 @@ export function niceTicks(lo, hi, target = 6) {
   return out;
 }
 
-/** Decades (10^k) and minor ticks (2..9 × 10^k) of a log axis over [lo, hi] (kPa, > 0). */
+/**
+ * A log axis over the data [lo, hi] (kPa, > 0) with a little room either side: its ends, the
+ * decades (10^k) inside it and the minor ticks (2..9 × 10^k). The axis always spans at least one
+ * decade, so it has at least one labelled decade tick.
+ */
 export function logTicks(lo, hi) {
-  const k0 = Math.floor(Math.log10(lo) + 1e-9);
-  const k1 = Math.ceil(Math.log10(hi) - 1e-9);
+  let a = lo / 1.3;
+  let b = hi * 1.3;
+  if (Math.log10(b) - Math.log10(a) < 1) {
+    const mid = (Math.log10(a) + Math.log10(b)) / 2;
+    a = 10 ** (mid - 0.5);
+    b = 10 ** (mid + 0.5);
+  }
   const major = [];
   const minor = [];
-  for (let k = k0; k <= k1; k++) {
-    major.push(10 ** k);
-    if (k < k1) for (let m = 2; m <= 9; m++) minor.push(m * 10 ** k);
+  for (let k = Math.floor(Math.log10(a)); k <= Math.ceil(Math.log10(b)); k++) {
+    const d = 10 ** k;
+    if (d >= a * (1 - 1e-9) && d <= b * (1 + 1e-9)) major.push(d);
+    for (let m = 2; m <= 9; m++) if (m * d >= a && m * d <= b) minor.push(m * d);
   }
-  return { major, minor, lo: 10 ** k0, hi: 10 ** Math.max(k1, k0 + 1) };
+  return { major, minor, lo: a, hi: b };
 }
 
 function fmtStress(v) {
-  if (v >= 1) return Math.round(v).toLocaleString("en-US");
+  if (v >= 10000) return Math.round(v).toLocaleString("en-US");
+  if (v >= 1) return String(Math.round(v));
   return String(Number(v.toPrecision(2)));
 }
 
@@ -80,8 +91,28 @@ export function renderPlot(container, result) {
   const width = Math.max(300, Math.round(container.clientWidth || 640));
   const height = Math.round(Math.min(460, Math.max(260, width * 0.6)));
   const narrow = width < 480;
-  const m = { left: narrow ? 50 : 62, right: 14, top: 14, bottom: 48 };
-  const iw = width - m.left - m.right;
+  const m = { left: narrow ? 50 : 62, right: 14, top: 34, bottom: 48 };
+  const iw0 = width - m.left - m.right;
+  // Legend entries laid out in rows above the plotting area.
+  const legendNames = ["loading", "unloading"];
+  if (result.cc) legendNames.push("Cc fit");
+  if (result.cs) legendNames.push("Cs fit");
+  const legendPos = [];
+  {
+    let lx = 0;
+    let row = 0;
+    for (const name of legendNames) {
+      const w = 22 + name.length * 7 + (narrow ? 12 : 18);
+      if (lx > 0 && lx + w > iw0) {
+        lx = 0;
+        row += 1;
+      }
+      legendPos.push([lx, row * 18]);
+      lx += w;
+    }
+    m.top += (legendPos.length ? legendPos[legendPos.length - 1][1] : 0);
+  }
+  const iw = iw0;
   const ih = height - m.top - m.bottom;
 
   const sMin = Math.min(...pts.map((p) => p.stress_kpa));
@@ -229,30 +260,41 @@ export function renderPlot(container, result) {
   });
   svg.append(marks);
 
-  // Fit labels beside the middle of each line.
-  for (const f of fits) {
+  // Fit labels outside the loop the two branches enclose: Cc above-right of the middle of its
+  // (falling) line, Cs below-left of its line; kept inside the plotting area. Too narrow a plot
+  // has no room for them: the values are in the text above it.
+  for (const f of narrow ? [] : fits) {
     const mx = (x(f.line.x0) + x(f.line.x1)) / 2;
     const my = (y(f.line.y0) + y(f.line.y1)) / 2;
-    const below = f.key === "cc";
-    const tx = Math.min(Math.max(mx + (below ? -8 : 8), m.left + 4), m.left + iw - 4);
-    const ty = Math.min(Math.max(my + (below ? -14 : 22), m.top + 14), m.top + ih - 6);
+    const cc = f.key === "cc";
     const label = `${f.label} = ${f.fit.value.toFixed(3)} (${fmtStress(f.fit.from_kpa)}–${fmtStress(f.fit.to_kpa)} kPa)`;
-    const t = el("text", { x: tx, y: ty, "text-anchor": below ? "end" : "start", class: `fit-label fit-label-${f.key}` }, label);
-    svg.append(t);
+    const approx = label.length * 6.6;
+    let tx = mx + (cc ? 12 : -12);
+    let anchor = cc ? "start" : "end";
+    if (cc && tx + approx > m.left + iw - 4) {
+      tx = mx - 12;
+      anchor = "end";
+      if (tx - approx < m.left + 4) tx = m.left + 4 + approx;
+    } else if (!cc && tx - approx < m.left + 4) {
+      tx = mx + 12;
+      anchor = "start";
+    }
+    const ty = Math.min(Math.max(my + (cc ? -8 : 20), m.top + 14), m.top + ih - 6);
+    svg.append(el("text", { x: tx, y: ty, "text-anchor": anchor, class: `fit-label fit-label-${f.key}` }, label));
   }
 
-  // Legend.
-  const lg = el("g", { class: "legend", transform: `translate(${m.left + iw - (narrow ? 112 : 128)} ${m.top + 8})` });
+  // Legend, in a row above the plotting area.
+  const lg = el("g", { class: "legend", transform: `translate(${m.left} 16)` });
   const rows = [
     ["loading", (g) => g.append(el("circle", { cx: 8, cy: 0, r: 4.5, class: "point loading" }))],
     ["unloading", (g) => g.append(el("rect", { x: 3.5, y: -4.5, width: 9, height: 9, class: "point unloading" }))],
   ];
   for (const f of fits) rows.push([`${f.label} fit`, (g) => g.append(el("line", { x1: 0, x2: 16, y1: 0, y2: 0, class: `fit fit-${f.key}` }))]);
-  lg.append(el("rect", { x: -6, y: -12, width: narrow ? 110 : 124, height: rows.length * 18 + 6, class: "legend-bg" }));
   rows.forEach(([name, draw], i) => {
-    const g = el("g", { transform: `translate(0 ${i * 18})` });
+    const [lx, ly] = legendPos[legendNames.indexOf(name)] || [0, 0];
+    const g = el("g", { transform: `translate(${lx} ${ly})` });
     draw(g);
-    g.append(el("text", { x: 24, y: 4, class: "legend-label" }, name));
+    g.append(el("text", { x: 22, y: 4, class: "legend-label" }, name));
     lg.append(g);
   });
   svg.append(lg);
