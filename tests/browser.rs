@@ -496,6 +496,11 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
         "DEM job {dem}: progress values seen {:?}",
         dedup(&seen)
     );
+    assert!(
+        seen.windows(2).all(|w| w[1] >= w[0] - 1e-9),
+        "the progress bar only moves forward: {seen:?}"
+    );
+    assert_eq!(seen.last().copied(), Some(1.0), "the bar ends at 100 %");
     let n = check_plot(c, base, &dem).await;
     eprintln!("DEM job {dem}: {n} stages drawn");
     // The job view of the DEM job is the README's picture.
