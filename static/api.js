@@ -54,10 +54,11 @@ async function request(method, path, body) {
 }
 
 export const api = {
-  listJobs: (status, page) => {
+  listJobs: (status, limit, offset) => {
     const q = new URLSearchParams();
     if (status) q.set("status", status);
-    if (page) q.set("page", String(page));
+    if (limit) q.set("limit", String(limit));
+    if (offset) q.set("offset", String(offset));
     const qs = q.toString();
     return request("GET", `/api/jobs${qs ? `?${qs}` : ""}`).then((r) => r.data);
   },

@@ -6,6 +6,7 @@ import { renderPlot } from "./plot.js";
 const $ = (sel) => document.querySelector(sel);
 const ACTIVE = new Set(["queued", "running"]);
 const DONE = new Set(["succeeded", "done"]);
+const PAGE_SIZE = 20; // jobs per page of the list
 const MAX_STREAMS = 4; // EventSource connections kept open at once (browsers allow ~6 per host)
 
 const state = {
@@ -186,23 +187,18 @@ function renderJobs() {
   text($("#page-label"), state.pages ? `page ${state.page} of ${state.pages}` : `page ${state.page}`);
 }
 
-function listOf(data) {
-  if (Array.isArray(data)) return { jobs: data };
-  const jobs = data.jobs || data.items || data.data || [];
-  let pages = data.pages ?? data.total_pages ?? null;
-  if (pages == null && typeof data.total === "number") {
-    const size = data.per_page ?? data.page_size ?? data.limit ?? null;
-    if (size) pages = Math.max(1, Math.ceil(data.total / size));
-  }
-  return { jobs, pages, hasMore: data.has_more ?? data.next_page != null ? Boolean(data.has_more ?? data.next_page) : null };
-}
-
+// `GET /api/jobs` answers {jobs, total, limit, offset, next_offset}.
 async function refreshJobs() {
   try {
-    const data = await api.listJobs(state.status, state.page);
-    const { jobs, pages, hasMore } = listOf(data);
+    const data = await api.listJobs(state.status, PAGE_SIZE, (state.page - 1) * PAGE_SIZE);
+    const jobs = Array.isArray(data) ? data : data.jobs || [];
     state.jobs = jobs;
-    state.pages = pages ?? (hasMore === false ? state.page : hasMore === true ? state.page + 1 : null);
+    state.pages = typeof data.total === "number" ? Math.max(1, Math.ceil(data.total / PAGE_SIZE)) : null;
+    if (state.pages && state.page > state.pages) {
+      state.page = state.pages;
+      refreshJobs();
+      return;
+    }
     text($("#jobs-error"), "");
     renderJobs();
     syncStreams();
