@@ -7,7 +7,7 @@ const $ = (sel) => document.querySelector(sel);
 const ACTIVE = new Set(["queued", "running"]);
 const DONE = new Set(["succeeded", "done"]);
 const PAGE_SIZE = 20; // jobs per page of the list
-const MAX_STREAMS = 4; // EventSource connections kept open at once (browsers allow ~6 per host)
+const MAX_STREAMS = 3; // EventSource connections kept open at once (browsers allow ~6 per host)
 
 const state = {
   page: 1,
@@ -81,19 +81,16 @@ function progressOf(job) {
   return 0;
 }
 
+/** "stage 3 of 13 · step 1200 · e = 2.341" for a running job, from its latest report. */
 function stageText(job) {
   const live = state.live.get(job.id);
-  const p = live || (job.progress && typeof job.progress === "object" ? job.progress : null);
-  let stage = p && typeof p.stage === "number" ? p.stage : job.stage;
-  let stages = p && typeof p.stages === "number" ? p.stages : job.stages;
-  if (job.current_stage && typeof job.current_stage === "object") {
-    stage = job.current_stage.stage ?? job.current_stage.index ?? stage;
-    stages = job.current_stage.stages ?? stages;
-  } else if (typeof job.current_stage === "number") {
-    stage = job.current_stage;
-  }
-  if (typeof stage !== "number") return "";
-  return stages ? `stage ${stage + 1} of ${stages}` : `stage ${stage + 1}`;
+  const p = (live && typeof live.stage === "number" ? live : null) ||
+    (job.current && typeof job.current === "object" ? job.current : null) || { stage: job.stage, stages: job.stages };
+  if (typeof p.stage !== "number") return "";
+  const parts = [p.stages ? `stage ${p.stage + 1} of ${p.stages}` : `stage ${p.stage + 1}`];
+  if (typeof p.step === "number" && p.step > 0) parts.push(`step ${p.step.toLocaleString("en-US")}`);
+  if (typeof p.void_ratio === "number") parts.push(`e = ${p.void_ratio.toFixed(3)}`);
+  return parts.join(" · ");
 }
 
 function wallTimeOf(job) {

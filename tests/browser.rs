@@ -41,7 +41,7 @@ fn free_port() -> u16 {
 
 fn in_ci() -> bool {
     std::env::var("CI")
-        .map(|v| !v.is_empty() && v != "0" && v.to_ascii_lowercase() != "false")
+        .map(|v| !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false"))
         .unwrap_or(false)
 }
 
@@ -181,15 +181,21 @@ async fn check_plot(c: &Client, base: &str, id: &str) -> usize {
     let result = api_result(base, id).await;
     let stages = result["curve"].as_array().expect("curve").len();
     assert!(stages > 0, "no stages in {result}");
-    let drawn = js(c, "return document.querySelectorAll('#plot svg .points .point').length")
-        .await
-        .as_u64()
-        .unwrap() as usize;
+    let drawn = js(
+        c,
+        "return document.querySelectorAll('#plot svg .points .point').length",
+    )
+    .await
+    .as_u64()
+    .unwrap() as usize;
     assert_eq!(drawn, stages, "one drawn point per stage");
-    let rows = js(c, "return document.querySelectorAll('#stage-rows tr').length")
-        .await
-        .as_u64()
-        .unwrap() as usize;
+    let rows = js(
+        c,
+        "return document.querySelectorAll('#stage-rows tr').length",
+    )
+    .await
+    .as_u64()
+    .unwrap() as usize;
     assert_eq!(rows, stages, "one table row per stage");
     let loading = result["curve"]
         .as_array()
@@ -197,10 +203,13 @@ async fn check_plot(c: &Client, base: &str, id: &str) -> usize {
         .iter()
         .filter(|p| p["branch"] == "loading")
         .count();
-    let drawn_loading = js(c, "return document.querySelectorAll('#plot .points .point.loading').length")
-        .await
-        .as_u64()
-        .unwrap() as usize;
+    let drawn_loading = js(
+        c,
+        "return document.querySelectorAll('#plot .points .point.loading').length",
+    )
+    .await
+    .as_u64()
+    .unwrap() as usize;
     assert_eq!(drawn_loading, loading, "loading points drawn as loading");
     // Decade ticks of the log stress axis.
     let decades = js(
@@ -214,27 +223,48 @@ async fn check_plot(c: &Client, base: &str, id: &str) -> usize {
         "at least two decade ticks, got {decades:?}"
     );
     for d in &decades {
-        let v: f64 = d.replace(',', "").parse().expect("decade label is a number");
+        let v: f64 = d
+            .replace(',', "")
+            .parse()
+            .expect("decade label is a number");
         let l = v.log10();
-        assert!((l - l.round()).abs() < 1e-9, "decade tick {d} is a power of ten");
+        assert!(
+            (l - l.round()).abs() < 1e-9,
+            "decade tick {d} is a power of ten"
+        );
     }
     if !result["cc"].is_null() {
-        let label = js(c, "return document.querySelector('#plot .fit-label-cc').textContent").await;
+        let label = js(
+            c,
+            "return document.querySelector('#plot .fit-label-cc').textContent",
+        )
+        .await;
         let want = format!("Cc = {:.3}", result["cc"]["value"].as_f64().unwrap());
         assert!(
             label.as_str().unwrap().starts_with(&want),
             "Cc label {label} shows {want}"
         );
         assert_eq!(
-            js(c, "return document.querySelectorAll('#plot line.fit-cc').length").await,
+            js(
+                c,
+                "return document.querySelectorAll('#plot line.fit-cc').length"
+            )
+            .await,
             json!(2),
             "Cc fit line and its legend entry"
         );
     }
     if !result["cs"].is_null() {
-        let label = js(c, "return document.querySelector('#plot .fit-label-cs').textContent").await;
+        let label = js(
+            c,
+            "return document.querySelector('#plot .fit-label-cs').textContent",
+        )
+        .await;
         let want = format!("Cs = {:.3}", result["cs"]["value"].as_f64().unwrap());
-        assert!(label.as_str().unwrap().starts_with(&want), "Cs label {label}");
+        assert!(
+            label.as_str().unwrap().starts_with(&want),
+            "Cs label {label}"
+        );
     }
     stages
 }
@@ -260,7 +290,10 @@ async fn check_no_overflow(c: &Client, what: &str) {
     )
     .await;
     let (sw, cw) = (v[0].as_u64().unwrap(), v[1].as_u64().unwrap());
-    assert!(sw <= cw + 1, "{what}: page is {sw} px wide in a {cw} px window");
+    assert!(
+        sw <= cw + 1,
+        "{what}: page is {sw} px wide in a {cw} px window"
+    );
 }
 
 /// Size the window so that the page's viewport is `width` × `height` CSS pixels.
@@ -269,9 +302,12 @@ async fn set_viewport(c: &Client, width: u32, height: u32) {
     let v = js(c, "return [window.innerWidth, window.innerHeight]").await;
     let (iw, ih) = (v[0].as_u64().unwrap() as u32, v[1].as_u64().unwrap() as u32);
     if (iw, ih) != (width, height) {
-        c.set_window_size(width + width.saturating_sub(iw), height + height.saturating_sub(ih))
-            .await
-            .expect("window size");
+        c.set_window_size(
+            width + width.saturating_sub(iw),
+            height + height.saturating_sub(ih),
+        )
+        .await
+        .expect("window size");
     }
 }
 
@@ -309,7 +345,10 @@ async fn page_end_to_end() {
             if in_ci() {
                 panic!("CI is set and the browser is missing ({missing}); .ci/run installs chromium and chromium-driver");
             }
-            eprintln!(
+            // Straight to stderr, past the test harness's capture, so the notice is seen.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
                 "notice: browser test not run: {missing} (apt-get install chromium chromium-driver)"
             );
             return;
@@ -373,13 +412,11 @@ async fn page_end_to_end() {
             ],
         }),
     );
-    let c = ClientBuilder::new(
-        hyper_util::client::legacy::connect::HttpConnector::new(),
-    )
-    .capabilities(caps)
-    .connect(&driver_url)
-    .await
-    .expect("WebDriver session with headless Chromium");
+    let c = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+        .capabilities(caps)
+        .connect(&driver_url)
+        .await
+        .expect("WebDriver session with headless Chromium");
 
     let outcome = run_page(&c, &base).await;
     let _ = c.close().await;
@@ -393,7 +430,13 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     let short = Duration::from_secs(20);
     c.goto(base).await.map_err(|e| e.to_string())?;
     set_viewport(c, 1280, 800).await;
-    wait_js(c, "document.documentElement.dataset.ready === 'true'", short, "the page's script").await;
+    wait_js(
+        c,
+        "document.documentElement.dataset.ready === 'true'",
+        short,
+        "the page's script",
+    )
+    .await;
     check_labels(c).await;
 
     // Without the token the server refuses the submission, and the page says so.
@@ -492,10 +535,7 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     .await;
     let seen = js(c, "clearInterval(window.__obs); return window.__seen").await;
     let seen: Vec<f64> = serde_json::from_value(seen).unwrap_or_default();
-    eprintln!(
-        "DEM job {dem}: progress values seen {:?}",
-        dedup(&seen)
-    );
+    eprintln!("DEM job {dem}: progress values seen {:?}", dedup(&seen));
     assert!(
         seen.windows(2).all(|w| w[1] >= w[0] - 1e-9),
         "the progress bar only moves forward: {seen:?}"
@@ -505,9 +545,22 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     eprintln!("DEM job {dem}: {n} stages drawn");
     // The job view of the DEM job is the README's picture.
     // The whole job view card, in a window tall enough to hold it.
-    let tall = js(c, "return Math.ceil(document.querySelector('#job-view').getBoundingClientRect().height) + 40").await;
-    set_viewport(c, 1280, tall.as_u64().unwrap_or(1200).clamp(800, 4000) as u32).await;
-    js(c, "document.querySelector('#job-view').scrollIntoView(); return true").await;
+    let tall = js(
+        c,
+        "return Math.ceil(document.querySelector('#job-view').getBoundingClientRect().height) + 40",
+    )
+    .await;
+    set_viewport(
+        c,
+        1280,
+        tall.as_u64().unwrap_or(1200).clamp(800, 4000) as u32,
+    )
+    .await;
+    js(
+        c,
+        "document.querySelector('#job-view').scrollIntoView(); return true",
+    )
+    .await;
     let shot = save_element_screenshot(c, "#job-view", "job-view.png").await;
     set_viewport(c, 1280, 800).await;
     let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
@@ -586,7 +639,9 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     save_screenshot(c, "bad-fraction-1280x800.png").await;
 
     // Phone width: no horizontal scrolling, the job view still readable.
-    c.goto(&format!("{base}/#/jobs/{dem}")).await.map_err(|e| e.to_string())?;
+    c.goto(&format!("{base}/#/jobs/{dem}"))
+        .await
+        .map_err(|e| e.to_string())?;
     set_viewport(c, 390, 844).await;
     wait_js(
         c,
@@ -596,7 +651,11 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     )
     .await;
     check_no_overflow(c, "phone width").await;
-    js(c, "document.querySelector('#job-view').scrollIntoView(); return true").await;
+    js(
+        c,
+        "document.querySelector('#job-view').scrollIntoView(); return true",
+    )
+    .await;
     save_screenshot(c, "job-view-phone.png").await;
     Ok(())
 }
