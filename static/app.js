@@ -267,6 +267,7 @@ function onProgress(id, data) {
   const status = typeof data.status === "string" ? data.status : null;
   if (job && status && ACTIVE.has(status) && job.status !== status) {
     job.status = status;
+    if (status === "running" && !job.started_at) job.started_at = new Date().toISOString();
     const row = document.querySelector(`tr[data-id="${CSS.escape(id)}"]`);
     if (row) {
       row.dataset.status = status;

@@ -584,6 +584,7 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
         "the big DEM job to run",
     )
     .await;
+    save_screenshot(c, "running-1280x800.png").await;
     c.find(Locator::Css("#cancel-btn"))
         .await
         .map_err(|e| e.to_string())?
