@@ -1,4 +1,3 @@
-<<<<<<< HEAD
 // The claydem page: job list with live progress, a job's view, the submit form, the predict panel.
 
 import { api, ApiError, getToken, setToken } from "./api.js";
@@ -737,6 +736,3 @@ function init() {
 }
 
 init();
-=======
-// Placeholder: the status page script.
->>>>>>> service
