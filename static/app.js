@@ -370,7 +370,9 @@ function renderStages(curve) {
         h("td", { class: "num" }, fmtNum(p.measured_stress_kpa, 4)),
         h("td", { class: "num" }, typeof p.void_ratio === "number" ? p.void_ratio.toFixed(4) : "–"),
         h("td", { class: "num" }, p.steps == null ? "–" : Number(p.steps).toLocaleString("en-US")),
-        h("td", {}, p.converged === false ? `no${p.reason ? ` — ${p.reason}` : ""}` : "yes"),
+        p.converged === false
+          ? h("td", { class: "reason" }, h("strong", {}, "no"), p.reason ? h("span", { class: "note" }, ` — ${p.reason}`) : null)
+          : h("td", {}, "yes"),
       ),
     );
   });
@@ -523,12 +525,17 @@ function clearErrors() {
 /** Show `message` beside the field whose error slot names `pointer` (or the longest prefix). */
 function showFieldError(pointer, message) {
   const slots = [...document.querySelectorAll("#job-form .field-error[data-pointer]")];
+  // The slot of that field; else of the field holding it (`/loading/stages_kpa/3`); else the
+  // first field under it (`/loading`).
   let slot = slots.find((s) => s.dataset.pointer === pointer);
   if (!slot && pointer) {
     slot = slots
-      .filter((s) => pointer.startsWith(`${s.dataset.pointer}/`) || s.dataset.pointer.startsWith(`${pointer}/`))
+      .filter((s) => pointer.startsWith(`${s.dataset.pointer}/`))
       .sort((a, b) => b.dataset.pointer.length - a.dataset.pointer.length)[0];
   }
+  if (!slot && pointer) slot = slots.find((s) => s.dataset.pointer.startsWith(`${pointer}/`));
+  const details = slot && slot.closest("details");
+  if (details) details.open = true;
   if (!slot) {
     text($("#err-form"), pointer ? `${pointer}: ${message}` : message);
     return null;
@@ -553,6 +560,21 @@ function numberField(id, pointer, errors) {
   return v;
 }
 
+/** A comma- or space-separated list of numbers; undefined when empty. */
+function listField(id, pointer, errors) {
+  const raw = $(id).value.trim();
+  if (raw === "") return undefined;
+  if (/^none$/i.test(raw)) return [];
+  const parts = raw.split(/[\s,;]+/).filter(Boolean);
+  const values = parts.map(Number);
+  const bad = parts.findIndex((p, i) => !Number.isFinite(values[i]));
+  if (bad >= 0) {
+    errors.push([pointer, `"${parts[bad]}" is not a number`]);
+    return undefined;
+  }
+  return values;
+}
+
 function buildSpec() {
   const errors = [];
   const name = $("#f-name").value.trim();
@@ -575,6 +597,18 @@ function buildSpec() {
   if (fraction !== undefined) spec.mixture.montmorillonite_fraction = fraction;
   if (conc !== undefined) spec.fluid.concentration_mol_per_l = conc;
   if (particles !== undefined) spec.sample.particles = particles;
+  const stages = listField("#f-stages", "/loading/stages_kpa", errors);
+  const unloading = listField("#f-unloading", "/loading/unloading_kpa", errors);
+  if (stages !== undefined || unloading !== undefined) {
+    spec.loading = {};
+    if (stages !== undefined) spec.loading.stages_kpa = stages;
+    if (unloading !== undefined) spec.loading.unloading_kpa = unloading;
+  }
+  spec.sample.fabric = $("#f-fabric").value;
+  const seed = numberField("#f-seed", "/sample/seed", errors);
+  if (seed !== undefined) spec.sample.seed = seed;
+  const maxSteps = numberField("#f-max-steps", "/solver/max_steps_per_stage", errors);
+  if (maxSteps !== undefined) spec.solver = { max_steps_per_stage: maxSteps };
   return { spec, errors };
 }
 

@@ -91,7 +91,33 @@ export function renderPlot(container, result) {
   const width = Math.max(300, Math.round(container.clientWidth || 640));
   const height = Math.round(Math.min(460, Math.max(260, width * 0.6)));
   const narrow = width < 480;
-  const m = { left: narrow ? 50 : 62, right: 14, top: 34, bottom: 48 };
+  const fits = [
+    { key: "cc", label: "Cc", fit: result.cc, line: fitLine(result.cc, loading) },
+    {
+      key: "cs",
+      label: "Cs",
+      fit: result.cs,
+      line: fitLine(result.cs, loading.length ? [loading[loading.length - 1], ...unloading] : unloading),
+    },
+  ].filter((f) => f.line);
+
+  const es = pts.map((p) => p.void_ratio);
+  for (const f of fits) es.push(f.line.y0, f.line.y1);
+  let eMin = Math.min(...es);
+  let eMax = Math.max(...es);
+  if (eMax - eMin < 1e-6) {
+    eMin -= 0.05 * Math.max(1, Math.abs(eMin));
+    eMax += 0.05 * Math.max(1, Math.abs(eMax));
+  }
+  const pad = (eMax - eMin) * 0.06;
+  eMin -= pad;
+  eMax += pad;
+  const yTicks = niceTicks(eMin, eMax, narrow ? 4 : 6);
+  const yStep = yTicks.length > 1 ? yTicks[1] - yTicks[0] : 1;
+  const dec = decimals(yStep);
+  const yLabels = yTicks.map((e) => e.toFixed(dec));
+  const labelWidth = Math.max(...yLabels.map((t) => t.length)) * 7.2;
+  const m = { left: Math.round(labelWidth + 34), right: 14, top: 34, bottom: 48 };
   const iw0 = width - m.left - m.right;
   // Legend entries laid out in rows above the plotting area.
   const legendNames = ["loading", "unloading"];
@@ -122,29 +148,6 @@ export function renderPlot(container, result) {
   const lx1 = Math.log10(lt.hi);
   const x = (s) => m.left + ((Math.log10(s) - lx0) / (lx1 - lx0)) * iw;
 
-  const fits = [
-    { key: "cc", label: "Cc", fit: result.cc, line: fitLine(result.cc, loading) },
-    {
-      key: "cs",
-      label: "Cs",
-      fit: result.cs,
-      line: fitLine(result.cs, loading.length ? [loading[loading.length - 1], ...unloading] : unloading),
-    },
-  ].filter((f) => f.line);
-
-  const es = pts.map((p) => p.void_ratio);
-  for (const f of fits) es.push(f.line.y0, f.line.y1);
-  let eMin = Math.min(...es);
-  let eMax = Math.max(...es);
-  if (eMax - eMin < 1e-6) {
-    eMin -= 0.05 * Math.max(1, Math.abs(eMin));
-    eMax += 0.05 * Math.max(1, Math.abs(eMax));
-  }
-  const pad = (eMax - eMin) * 0.06;
-  eMin -= pad;
-  eMax += pad;
-  const yTicks = niceTicks(eMin, eMax, narrow ? 4 : 6);
-  const yStep = yTicks.length > 1 ? yTicks[1] - yTicks[0] : 1;
   const y = (e) => m.top + ((eMax - e) / (eMax - eMin)) * ih;
 
   const svg = el("svg", {
@@ -179,7 +182,6 @@ export function renderPlot(container, result) {
   for (const s of lt.minor) {
     axes.append(el("line", { x1: x(s), x2: x(s), y1: m.top + ih, y2: m.top + ih + 3, class: "tick minor" }));
   }
-  const dec = decimals(yStep);
   for (const e of yTicks) {
     axes.append(el("line", { x1: m.left - 5, x2: m.left, y1: y(e), y2: y(e), class: "tick major" }));
     axes.append(
@@ -240,7 +242,11 @@ export function renderPlot(container, result) {
 
   // One marker per stage (not clipped, so a point on the frame stays whole).
   const marks = el("g", { class: "points" });
-  curve.forEach((p, i) => {
+  // Unloading markers first, so a loading point on the same spot (a reversible curve) shows
+  // inside the open square.
+  const order = curve.map((p, i) => [p, i]);
+  order.sort((a, b) => (a[0].branch === "unloading" ? 0 : 1) - (b[0].branch === "unloading" ? 0 : 1));
+  order.forEach(([p, i]) => {
     if (!(p.stress_kpa > 0 && Number.isFinite(p.void_ratio))) return;
     const cx = x(p.stress_kpa);
     const cy = y(p.void_ratio);

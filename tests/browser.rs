@@ -140,6 +140,14 @@ async fn choose_model(c: &Client, model: &str) {
         .expect("click model");
 }
 
+async fn open_advanced(c: &Client) {
+    js(
+        c,
+        "document.querySelector('#advanced').open = true; return true",
+    )
+    .await;
+}
+
 async fn submit(c: &Client) {
     c.find(Locator::Css("#submit-btn"))
         .await
@@ -327,6 +335,30 @@ async fn save_element_screenshot(c: &Client, css: &str, name: &str) -> PathBuf {
     path
 }
 
+/// Screenshot of the whole job view card, in a window tall enough to hold it; the window is
+/// 1280 × 800 again afterwards.
+async fn save_card(c: &Client, name: &str) -> PathBuf {
+    let tall = js(
+        c,
+        "return Math.ceil(document.querySelector('#job-view').getBoundingClientRect().height) + 40",
+    )
+    .await;
+    set_viewport(
+        c,
+        1280,
+        tall.as_u64().unwrap_or(1200).clamp(800, 4000) as u32,
+    )
+    .await;
+    js(
+        c,
+        "document.querySelector('#job-view').scrollIntoView(); return true",
+    )
+    .await;
+    let shot = save_element_screenshot(c, "#job-view", name).await;
+    set_viewport(c, 1280, 800).await;
+    shot
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn page_end_to_end() {
     let driver = find_tool("CHROMEDRIVER", &["chromedriver"]);
@@ -496,12 +528,24 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     )
     .await;
     save_screenshot(c, "theory-1280x800.png").await;
+    // The whole job view card of the theory job is the README's picture.
+    let shot = save_card(c, "job-view.png").await;
+    if std::env::var_os("CLAYDEM_UPDATE_SCREENSHOT").is_some() {
+        let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
+        std::fs::create_dir_all(&docs).map_err(|e| e.to_string())?;
+        std::fs::copy(&shot, docs.join("screenshot-job-view.png")).map_err(|e| e.to_string())?;
+    }
 
     // A small DEM job: watch its progress bar climb to 100 % live.
     set_value(c, "#f-name", "small DEM job, 60 plates").await;
     set_value(c, "#f-fraction", "0.5").await;
     set_value(c, "#f-concentration", "0.001").await;
     set_value(c, "#f-particles", "60").await;
+    // A short loading path and step budget keep it to seconds.
+    open_advanced(c).await;
+    set_value(c, "#f-stages", "10, 100, 1000").await;
+    set_value(c, "#f-unloading", "100").await;
+    set_value(c, "#f-max-steps", "1000").await;
     choose_model(c, "dem").await;
     submit(c).await;
     let dem = shown_job(c, Some(&theory)).await;
@@ -543,36 +587,15 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     assert_eq!(seen.last().copied(), Some(1.0), "the bar ends at 100 %");
     let n = check_plot(c, base, &dem).await;
     eprintln!("DEM job {dem}: {n} stages drawn");
-    // The job view of the DEM job is the README's picture.
-    // The whole job view card, in a window tall enough to hold it.
-    let tall = js(
-        c,
-        "return Math.ceil(document.querySelector('#job-view').getBoundingClientRect().height) + 40",
-    )
-    .await;
-    set_viewport(
-        c,
-        1280,
-        tall.as_u64().unwrap_or(1200).clamp(800, 4000) as u32,
-    )
-    .await;
-    js(
-        c,
-        "document.querySelector('#job-view').scrollIntoView(); return true",
-    )
-    .await;
-    let shot = save_element_screenshot(c, "#job-view", "job-view.png").await;
-    set_viewport(c, 1280, 800).await;
-    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
-    if std::env::var_os("CLAYDEM_UPDATE_SCREENSHOT").is_some() {
-        std::fs::create_dir_all(&docs).map_err(|e| e.to_string())?;
-        std::fs::copy(&shot, docs.join("screenshot-job-view.png")).map_err(|e| e.to_string())?;
-    }
+    save_card(c, "job-view-dem.png").await;
     save_screenshot(c, "dem-1280x800.png").await;
 
     // A bigger DEM job, cancelled while it runs.
-    set_value(c, "#f-name", "DEM job to cancel, 2000 plates").await;
-    set_value(c, "#f-particles", "2000").await;
+    set_value(c, "#f-name", "DEM job to cancel, 300 plates").await;
+    set_value(c, "#f-particles", "300").await;
+    for f in ["#f-stages", "#f-unloading", "#f-max-steps"] {
+        set_value(c, f, "").await;
+    }
     choose_model(c, "dem").await;
     submit(c).await;
     let big = shown_job(c, Some(&dem)).await;
