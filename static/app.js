@@ -667,23 +667,41 @@ function initForm() {
 
 // ---------------------------------------------------------------- predict panel
 
+/** The predict route's query: the fraction of the slider, the rest of the form's spec. */
 function predictParams(fraction) {
   const { spec } = buildSpec();
-  return {
+  const q = {
     montmorillonite_fraction: fraction,
     concentration_mol_per_l: spec.fluid.concentration_mol_per_l,
     valence: spec.fluid.valence,
     boundary_condition: spec.fluid.boundary_condition,
     van_der_waals: spec.van_der_waals,
+    "minerals.montmorillonite.flexible": spec.minerals.montmorillonite.flexible,
+    particles: spec.sample.particles,
+    fabric: spec.sample.fabric,
   };
+  if (spec.solver && spec.solver.max_steps_per_stage !== undefined) {
+    q["solver.max_steps_per_stage"] = spec.solver.max_steps_per_stage;
+  }
+  return q;
 }
 
-function showPrediction(d) {
-  const num = (v) => (typeof v === "number" ? v.toFixed(3) : v && typeof v.value === "number" ? v.value.toFixed(3) : "–");
-  text($("#p-cc"), num(d.cc));
-  text($("#p-cs"), num(d.cs));
-  const src = d.source;
-  text($("#p-source"), typeof src === "string" ? src : src ? src.kind || src.name || JSON.stringify(src) : "–");
+// {montmorillonite_fraction, cc, cs, source: dem | interpolated | theory, runs, spread: {cc, cs}}
+function showPrediction(d, fraction) {
+  const out = document.querySelector(".predict-out");
+  out.dataset.fraction = String(fraction);
+  out.removeAttribute("aria-busy");
+  const val = (v) => (typeof v === "number" ? v : v && typeof v.value === "number" ? v.value : null);
+  const fmt = (v, sd) => {
+    const x = val(v);
+    if (x == null) return "–";
+    return typeof sd === "number" && sd > 0 ? `${x.toFixed(3)} ± ${sd.toFixed(3)}` : x.toFixed(3);
+  };
+  text($("#p-cc"), fmt(d.cc, d.spread?.cc));
+  text($("#p-cs"), fmt(d.cs, d.spread?.cs));
+  const src = typeof d.source === "string" ? d.source : d.source ? JSON.stringify(d.source) : "–";
+  const runs = typeof d.runs === "number" && d.runs > 0 ? ` (${d.runs} DEM run${d.runs === 1 ? "" : "s"})` : "";
+  text($("#p-source"), `${src}${runs}`);
   text($("#p-error"), "");
 }
 
@@ -698,15 +716,18 @@ async function initPredict() {
     text(out, f.toFixed(2));
     try {
       const d = await api.predict(predictParams(f));
-      if (mine === seq) showPrediction(d);
+      if (mine === seq) showPrediction(d, f);
     } catch (err) {
-      if (mine === seq) text($("#p-error"), err.message);
+      if (mine === seq) {
+        document.querySelector(".predict-out").removeAttribute("aria-busy");
+        text($("#p-error"), err.message);
+      }
     }
   };
   try {
     const d = await api.predict(predictParams(Number(slider.value)));
     panel.hidden = false;
-    showPrediction(d);
+    showPrediction(d, Number(slider.value));
   } catch (err) {
     // Only a route that answers shows the panel: 404 / 405 mean the server has none yet.
     if (err instanceof ApiError && err.status !== 404 && err.status !== 405 && err.status < 500) {
@@ -719,6 +740,7 @@ async function initPredict() {
   let timer = null;
   slider.addEventListener("input", () => {
     text(out, Number(slider.value).toFixed(2));
+    document.querySelector(".predict-out").setAttribute("aria-busy", "true");
     clearTimeout(timer);
     timer = setTimeout(ask, 120);
   });

@@ -662,6 +662,47 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     eprintln!("bad fraction: {msg}");
     save_screenshot(c, "bad-fraction-1280x800.png").await;
 
+    // The predict panel shows only when the server has the predict route, and then answers
+    // for the slider's fraction.
+    let route = reqwest::get(format!("{base}/api/predict?montmorillonite_fraction=0.3"))
+        .await
+        .map_err(|e| e.to_string())?;
+    if route.status().is_success() {
+        wait_js(
+            c,
+            "!document.querySelector('#predict').hidden",
+            short,
+            "the predict panel",
+        )
+        .await;
+        js(
+            c,
+            "const s = document.querySelector('#p-fraction'); s.value = '0.6'; \
+             s.dispatchEvent(new Event('input', {bubbles: true})); return true",
+        )
+        .await;
+        let shown = wait_js(
+            c,
+            "document.querySelector('#p-fraction-out').textContent === '0.60' \
+             && document.querySelector('.predict-out').dataset.fraction === '0.6' \
+             && /^[0-9.]+/.test(document.querySelector('#p-cc').textContent) \
+             && document.querySelector('#p-source').textContent !== '–' \
+             && [document.querySelector('#p-cc').textContent, document.querySelector('#p-source').textContent]",
+            short,
+            "a prediction for fraction 0.6",
+        )
+        .await;
+        eprintln!("predict at 0.6: {shown}");
+    } else {
+        assert_eq!(
+            js(c, "return document.querySelector('#predict').hidden").await,
+            json!(true),
+            "no predict route ({}), no predict panel",
+            route.status()
+        );
+        eprintln!("predict route answers {}: panel hidden", route.status());
+    }
+
     // Phone width: no horizontal scrolling, the job view still readable.
     c.goto(&format!("{base}/#/jobs/{dem}"))
         .await
