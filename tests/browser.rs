@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use fantoccini::key::Key;
 use fantoccini::{Client, ClientBuilder, Locator};
 use serde_json::{json, Value};
 
@@ -632,6 +633,35 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
     )
     .await;
     eprintln!("DEM job {big}: cancelled");
+
+    // Keyboard: a job's name in the list is a link; Enter on it opens that job's view.
+    let link = c
+        .find(Locator::Css(&format!(
+            "#job-rows tr[data-id=\"{theory}\"] a.job-link"
+        )))
+        .await
+        .map_err(|e| e.to_string())?;
+    js(
+        c,
+        &format!(
+            "document.querySelector('#job-rows tr[data-id=\"{theory}\"] a.job-link').focus(); return true"
+        ),
+    )
+    .await;
+    link.send_keys(&char::from(Key::Enter).to_string())
+        .await
+        .map_err(|e| e.to_string())?;
+    wait_js(
+        c,
+        &format!(
+            "document.querySelector('#jv-progress').dataset.job === '{theory}' \
+             && document.activeElement === document.querySelector('#job-h') \
+             && document.querySelectorAll('#plot svg .points .point').length > 0"
+        ),
+        short,
+        "Enter on the theory job's link to open its view",
+    )
+    .await;
 
     // A bad fraction: the server's message appears beside the fraction field.
     set_value(c, "#f-name", "bad fraction").await;
