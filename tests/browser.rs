@@ -242,6 +242,32 @@ async fn check_plot(c: &Client, base: &str, id: &str) -> usize {
             "decade tick {d} is a power of ten"
         );
     }
+    // The download links answer with the result JSON and the curve CSV.
+    let links = js(
+        c,
+        "return [document.querySelector('#dl-json').href, document.querySelector('#dl-csv').href]",
+    )
+    .await;
+    let json_href = links[0].as_str().unwrap_or("");
+    let csv_href = links[1].as_str().unwrap_or("");
+    let downloaded: Value = reqwest::get(json_href)
+        .await
+        .expect("GET result link")
+        .json()
+        .await
+        .expect("result link is JSON");
+    assert_eq!(downloaded, result, "result JSON link");
+    let csv = reqwest::get(csv_href)
+        .await
+        .expect("GET curve link")
+        .text()
+        .await
+        .expect("curve CSV");
+    assert_eq!(
+        csv.trim_end().lines().count(),
+        stages + 1,
+        "CSV header and one row per stage"
+    );
     if !result["cc"].is_null() {
         let label = js(
             c,
