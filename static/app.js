@@ -167,13 +167,13 @@ function renderJobs() {
     const tr = h(
       "tr",
       { dataset: { id: job.id, status: job.status }, class: job.id === state.current ? "selected" : "" },
-      h("td", {}, h("a", { href: `#/jobs/${encodeURIComponent(job.id)}`, class: "job-link" }, jobName(job))),
-      h("td", { class: "num" }, fmtNum(frac)),
-      h("td", { class: "num conc" }, fmtNum(conc)),
-      h("td", {}, model),
-      h("td", {}, statusBadge(job.status)),
+      h("td", { class: "name" }, h("a", { href: `#/jobs/${encodeURIComponent(job.id)}`, class: "job-link" }, jobName(job))),
+      h("td", { class: "num", "data-label": "fraction" }, fmtNum(frac)),
+      h("td", { class: "num conc", "data-label": "mol/L" }, fmtNum(conc)),
+      h("td", { class: "model", "data-label": "model" }, model),
+      h("td", { class: "st" }, statusBadge(job.status)),
       progressCell(job),
-      h("td", { class: "num wall" }, fmtSeconds(wallTimeOf(job))),
+      h("td", { class: "num wall", "data-label": "wall time" }, fmtSeconds(wallTimeOf(job))),
     );
     frag.append(tr);
   }
