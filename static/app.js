@@ -737,6 +737,24 @@ async function initPredict() {
       return;
     }
   }
+  // Refine: the server queues the DEM runs the prediction lacks (needs the token, if any).
+  $("#p-refine").addEventListener("click", async () => {
+    const btn = $("#p-refine");
+    btn.disabled = true;
+    text($("#p-refine-status"), "Queueing…");
+    try {
+      const d = await api.predict({ ...predictParams(Number(slider.value)), refine: true });
+      const n = Array.isArray(d.jobs) ? d.jobs.length : 0;
+      text($("#p-refine-status"), n ? `Queued ${n} DEM run${n === 1 ? "" : "s"}; see the job list.` : "Nothing to queue: the runs exist.");
+      showPrediction(d, Number(slider.value));
+      refreshJobs();
+    } catch (err) {
+      text($("#p-refine-status"), "");
+      text($("#p-error"), authProblem(err) || err.message);
+    } finally {
+      btn.disabled = false;
+    }
+  });
   let timer = null;
   slider.addEventListener("input", () => {
     text(out, Number(slider.value).toFixed(2));

@@ -749,6 +749,30 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
         )
         .await;
         eprintln!("predict at 0.6: {shown}");
+        // Refine queues a DEM run at that fraction; it shows up in the job list.
+        c.find(Locator::Css("#p-refine"))
+            .await
+            .map_err(|e| e.to_string())?
+            .click()
+            .await
+            .map_err(|e| e.to_string())?;
+        let queued = wait_js(
+            c,
+            "/^Queued \\d+ DEM run/.test(document.querySelector('#p-refine-status').textContent) \
+             && [...document.querySelectorAll('#job-rows tr')].find(r => r.cells[1].textContent === '0.6' \
+                  && r.cells[3].textContent === 'dem')?.dataset.id",
+            short,
+            "the refine run in the job list",
+        )
+        .await;
+        let queued = queued.as_str().unwrap_or("").to_string();
+        let stop = reqwest::Client::new()
+            .post(format!("{base}/api/jobs/{queued}/cancel"))
+            .bearer_auth(TOKEN)
+            .send()
+            .await
+            .map_err(|e| e.to_string())?;
+        eprintln!("refine queued {queued}; cancelled it: {}", stop.status());
     } else {
         assert_eq!(
             js(c, "return document.querySelector('#predict').hidden").await,
