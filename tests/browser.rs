@@ -12,12 +12,14 @@
 //! environment variable `CI` is set: then it fails (`.ci/run` installs both).
 
 use std::net::TcpListener;
+use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use fantoccini::key::Key;
 use fantoccini::{Client, ClientBuilder, Locator};
+use futures::FutureExt;
 use serde_json::{json, Value};
 
 const TOKEN: &str = "browser-test-token";
@@ -477,11 +479,16 @@ async fn page_end_to_end() {
         .await
         .expect("WebDriver session with headless Chromium");
 
-    let outcome = run_page(&c, &base).await;
+    // Close the browser whatever happens, a failed assertion included, so no Chromium outlives
+    // the test.
+    let outcome = AssertUnwindSafe(run_page(&c, &base)).catch_unwind().await;
     let _ = c.close().await;
     drop(chromedriver);
     drop(server);
-    outcome.expect("page test");
+    match outcome {
+        Ok(result) => result.expect("page test"),
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
 }
 
 async fn run_page(c: &Client, base: &str) -> Result<(), String> {
