@@ -510,10 +510,15 @@ impl JobSpec {
     /// A stable hex digest of the computation a spec asks for: SHA-256 of the canonical form's
     /// JSON without the name (a label, not an input of the computation).
     pub fn canonical_hash(&self) -> String {
-        use sha2::Digest;
         let mut c = self.canonical();
         c.name.clear();
-        let json = serde_json::to_string(&c).expect("spec serializes");
+        c.digest()
+    }
+
+    /// SHA-256 (hex) of this spec's JSON as it stands.
+    pub fn digest(&self) -> String {
+        use sha2::Digest;
+        let json = serde_json::to_string(self).expect("spec serializes");
         let digest = sha2::Sha256::digest(json.as_bytes());
         digest.iter().map(|b| format!("{b:02x}")).collect()
     }

@@ -51,14 +51,11 @@ impl Status {
 /// computation on other random samples; across fractions they are what predictions
 /// interpolate between.
 pub fn family_hash(spec: &JobSpec) -> String {
-    use sha2::Digest;
     let mut c = spec.canonical();
     c.sample.seed = 0;
     c.mixture.montmorillonite_fraction = 0.0;
     c.name.clear();
-    let json = serde_json::to_string(&c).expect("spec serializes");
-    let digest = sha2::Sha256::digest(json.as_bytes());
-    digest.iter().map(|b| format!("{b:02x}")).collect()
+    c.digest()
 }
 
 /// A finite number or `None`: JSON has no NaN or infinity.
