@@ -244,7 +244,7 @@ impl Forces {
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
             .for_each(|((out, tang), &(i, j, k))| {
-                *out = contact(i as usize, j as usize, k, bodies, segs, cell, ff, tang);
+                *out = contact((i as usize, j as usize, k), bodies, segs, cell, ff, tang);
             });
         self.reduce(bodies, bonds, inter, ff.k_n);
     }
@@ -591,9 +591,7 @@ fn body_pass(
 
 /// Mechanical contact of pair (i, j) with Coulomb friction; updates the tangential history.
 fn contact(
-    i: usize,
-    j: usize,
-    img: i32,
+    (i, j, img): (usize, usize, i32),
     bodies: &Bodies,
     segs: &[Segment],
     cell: &Cell,
