@@ -59,26 +59,3 @@ proptest! {
         prop_assert!((got - direct).abs() <= 1e-4 * direct.abs().max(tol), "h={h}: {got} vs {direct}");
     }
 }
-
-/// A case proptest once found: the last nodes before the cut-off at 1 M, εr = 10.
-#[test]
-fn table_tail_at_high_salt_and_low_permittivity() {
-    let f = Fluid::new(1.0, 1.0, 273.0, 10.0);
-    let law = PairLaw {
-        ddl: DdlPair::new(&f, 0.5, 0.5, BoundaryCondition::ConstantPotential),
-        vdw: None,
-    };
-    let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
-    for k in 0..400 {
-        let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(0.99 + 0.01 * k as f64 / 400.0);
-        if h >= t.h_cut {
-            continue;
-        }
-        let direct = law.net(h);
-        let got = t.pressure(h);
-        assert!(
-            (got - direct).abs() <= 1e-4 * direct.abs().max(1.0),
-            "h={h}: {got} vs {direct}"
-        );
-    }
-}

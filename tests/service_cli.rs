@@ -44,14 +44,7 @@ async fn serve_answers_and_stops_gracefully_on_sigterm() {
         &[("CLAYDEM_DB", db.to_str().unwrap())],
     );
     let client = reqwest::Client::new();
-    let health: serde_json::Value = client
-        .get(format!("{url}/healthz"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let health = get_json(&client, &format!("{url}/healthz")).await;
     assert_eq!(health["status"], "ok");
     assert_eq!(health["workers"], 1);
     let job: serde_json::Value = client
@@ -66,14 +59,7 @@ async fn serve_answers_and_stops_gracefully_on_sigterm() {
     let id = job["id"].as_str().unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
-        let j: serde_json::Value = client
-            .get(format!("{url}/api/jobs/{id}"))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let j = job_json(&client, &url, id).await;
         if j["status"] == "succeeded" {
             break;
         }
@@ -218,15 +204,12 @@ fn sweep_prints_the_table_as_csv() {
     assert_eq!(row[2], row[6], "theory runs: the mean is the theory's Cc");
 }
 
+async fn get_json(client: &reqwest::Client, url: &str) -> serde_json::Value {
+    client.get(url).send().await.unwrap().json().await.unwrap()
+}
+
 async fn job_json(client: &reqwest::Client, url: &str, id: &str) -> serde_json::Value {
-    client
-        .get(format!("{url}/api/jobs/{id}"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
+    get_json(client, &format!("{url}/api/jobs/{id}")).await
 }
 
 #[tokio::test]

@@ -171,6 +171,25 @@ mod tests {
     use crate::dem::fluid::Fluid;
     use crate::dem::spec::BoundaryCondition;
 
+    /// The table against the direct solution at `n` gaps spread (in ln h) over the fraction
+    /// [from, 1] of its range, to 1e-4 relative (absolute below the 1 Pa cut tolerance).
+    fn assert_matches_direct(law: &PairLaw, from: f64, n: usize) {
+        let t = PressureTable::build(law, 0.4e-9, 1e-6, 1.0);
+        for k in 0..n {
+            let u = from + (1.0 - from) * (k as f64 / n as f64 + 0.0013);
+            let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(u);
+            if h >= t.h_cut {
+                continue;
+            }
+            let direct = law.net(h);
+            let got = t.pressure(h);
+            assert!(
+                (got - direct).abs() <= 1e-4 * direct.abs().max(1.0),
+                "{law:?} h={h}: {got} vs {direct}"
+            );
+        }
+    }
+
     #[test]
     fn table_matches_direct_solution() {
         let f = Fluid::new(1e-3, 1.0, 298.0, 80.0);
@@ -183,20 +202,19 @@ mod tests {
                     ddl: DdlPair::new(&f, 0.1206, 0.193, bc),
                     vdw,
                 };
-                let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
-                for k in 0..200 {
-                    let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(k as f64 / 200.0 + 0.0013);
-                    if h >= t.h_cut {
-                        continue;
-                    }
-                    let direct = law.net(h);
-                    let got = t.pressure(h);
-                    assert!(
-                        (got - direct).abs() <= 1e-4 * direct.abs().max(1.0),
-                        "{bc:?} h={h}: {got} vs {direct}"
-                    );
-                }
+                assert_matches_direct(&law, 0.0, 200);
             }
         }
+    }
+
+    /// A case proptest once found: the last nodes before the cut-off at 1 M, εr = 10.
+    #[test]
+    fn table_tail_at_high_salt_and_low_permittivity() {
+        let f = Fluid::new(1.0, 1.0, 273.0, 10.0);
+        let law = PairLaw {
+            ddl: DdlPair::new(&f, 0.5, 0.5, BoundaryCondition::ConstantPotential),
+            vdw: None,
+        };
+        assert_matches_direct(&law, 0.99, 400);
     }
 }
