@@ -85,3 +85,23 @@ fn canonical_form_ignores_explicit_defaults() {
     assert_eq!(a.canonical_hash(), named.canonical_hash());
     assert_ne!(a.canonical_hash(), c.canonical_hash());
 }
+
+#[test]
+fn sections_must_be_objects() {
+    assert_eq!(field_of(r#"{"mixture": []}"#), "/mixture");
+    assert_eq!(
+        field_of(r#"{"minerals": {"kaolinite": [null, null]}}"#),
+        "/minerals/kaolinite"
+    );
+}
+
+#[test]
+fn bounds_survive_the_canonical_round_trip_and_names_count_characters() {
+    let s = JobSpec::parse(r#"{"minerals": {"kaolinite": {"thickness_nm": 1000}}}"#).unwrap();
+    s.canonical()
+        .validate()
+        .expect("1000 nm is the documented maximum");
+    let name = "é".repeat(200);
+    JobSpec::parse(&format!(r#"{{"name": "{name}"}}"#)).expect("200 characters are allowed");
+    assert_eq!(field_of(&format!(r#"{{"name": "{name}é"}}"#)), "/name");
+}

@@ -151,7 +151,8 @@ impl DdlPair {
             Surface::Potential(z2) => z2,
             Surface::Charge(_) => 700.0,
         };
-        let mut hi = est.clamp(1e-300, u_max);
+        // Not `clamp`: u_max may fall below the floor for a vanishing surface charge.
+        let mut hi = est.min(u_max).max(1e-300);
         while self.residual(hi, kh) > 0.0 && hi < u_max {
             hi = (hi * 4.0).min(u_max);
         }

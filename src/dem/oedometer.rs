@@ -22,6 +22,9 @@ const E_WINDOW: u64 = 500;
 const E_WINDOW_TOL: f64 = 1e-4;
 /// Platen stress tolerance (physics.md §6 (b)).
 const STRESS_TOL: f64 = 0.005;
+/// Largest opening of a joint of a flexible plate under the whole plate's load at the stage
+/// stress, as a fraction of the segment length.
+const JOINT_TOL: f64 = 0.01;
 
 /// Everything the stepping loop works on.
 pub struct Scene {
@@ -34,6 +37,11 @@ pub struct Scene {
     pub forces: Forces,
     pub integrator: Integrator,
     pub solid_area: f64,
+    /// Longest plate and thinnest body, m (for the contact stiffness).
+    l_max: f64,
+    t_min: f64,
+    /// Largest allowed contact overlap / thickness.
+    overlap_ratio: f64,
 }
 
 impl Scene {
@@ -78,8 +86,6 @@ impl Scene {
                     .fold(0.0, f64::max),
             );
         let s_max = spec.loading.stages_kpa.iter().cloned().fold(0.0, f64::max) * 1e3;
-        // Overlap at the largest expected contact force (the largest stress over a whole plate)
-        // stays within max_overlap_ratio of the thinnest plate.
         let k_n = s_max * l_max / (spec.solver.max_overlap_ratio * t_min);
         let h_cut = tables.max_cutoff();
         let ff = ForceField {
@@ -94,7 +100,7 @@ impl Scene {
             spec.solver.scheme,
             spec.solver.damping,
             spec.solver.time_step_factor,
-            0.1 * t_min,
+            0.25 * ff.skin,
             k_n * 1e-9,
         );
         let solid_area = bodies.solid_area();
@@ -109,9 +115,26 @@ impl Scene {
                 forces: Forces::default(),
                 integrator,
                 solid_area,
+                l_max,
+                t_min,
+                overlap_ratio: spec.solver.max_overlap_ratio,
             },
             counts,
         ))
+    }
+
+    /// Set the stiffnesses for the peak stress `stress` (Pa) reached so far. Contact: the overlap at the largest
+    /// expected contact force (the stress over a whole plate) stays within max_overlap_ratio of
+    /// the thinnest plate. Joints: a penalty that opens a joint by at most [`JOINT_TOL`] of a
+    /// segment under the whole plate's load, capped by the layer's own E·t/l. Neither is
+    /// stiffer than the stage needs, so the masses (density scaling) and the number of steps
+    /// to equilibrium stay low at low stress.
+    pub fn set_stage(&mut self, stress: f64) {
+        self.ff.k_n = stress * self.l_max / (self.overlap_ratio * self.t_min);
+        self.ff.k_s = 0.5 * self.ff.k_n;
+        for b in &mut self.bonds {
+            b.k_axial = (stress * b.plate_len / (JOINT_TOL * b.seg_len)).min(b.k_layer);
+        }
     }
 
     /// Void ratio of the cell, e = (A_cell − A_solid)/A_solid.
@@ -134,6 +157,8 @@ impl Scene {
 
     /// One step: forces, then the integrator with the platen loaded by `stress` (Pa).
     pub fn step(&mut self, stress: Option<f64>) {
+        // The tangential springs grow by the relative displacement of the last step.
+        self.ff.dt = self.integrator.dt();
         self.evaluate();
         let load = stress.map(|s| s * self.cell.width);
         self.integrator
@@ -194,8 +219,13 @@ pub fn run(
     let mut curve = Vec::with_capacity(stages.len());
     let mut segment_steps = 0u64;
     let nbodies = scene.bodies.len() as u64;
+    let mut peak: f64 = 0.0;
     for (si, &(stress_kpa, branch)) in stages.iter().enumerate() {
         let stress = stress_kpa * 1e3;
+        // Contacts and joints keep the stiffness of the peak stress on unloading: the forces
+        // locked in at the peak must not push the overlaps past their bound.
+        peak = peak.max(stress);
+        scene.set_stage(peak);
         scene.integrator.reset(&mut scene.bodies, &mut scene.cell);
         let mut e_hist: Vec<f64> = Vec::new();
         let mut steps = 0u64;

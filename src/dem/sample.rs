@@ -101,6 +101,9 @@ fn add_plate(b: &mut Bodies, bonds: &mut Vec<Bond>, pk: &PlateKind, plate: u32, 
                 a: first + s - 1,
                 b: first + s,
                 k_axial: pk.k_axial,
+                k_layer: pk.k_axial,
+                plate_len: pk.length,
+                seg_len: pk.length / pk.segments as f64,
                 k_bend: pk.k_bend,
             });
         }

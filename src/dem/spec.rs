@@ -298,6 +298,27 @@ impl JobSpec {
         if !value.is_object() {
             return Err(SpecError::new("", "a job spec must be a JSON object"));
         }
+        // serde reads a struct from an array by position; a section must be an object.
+        for section in [
+            "fluid", "mixture", "minerals", "sample", "loading", "solver",
+        ] {
+            let v = &value[section];
+            if !v.is_null() && !v.is_object() {
+                return Err(SpecError::new(
+                    format!("/{section}"),
+                    "must be a JSON object",
+                ));
+            }
+        }
+        for mineral in ["montmorillonite", "kaolinite"] {
+            let v = &value["minerals"][mineral];
+            if !v.is_null() && !v.is_object() {
+                return Err(SpecError::new(
+                    format!("/minerals/{mineral}"),
+                    "must be a JSON object",
+                ));
+            }
+        }
         let spec: JobSpec = serde_path_to_error::deserialize(value).map_err(|e| {
             let field = pointer_of(e.path());
             let inner = e.into_inner().to_string();
@@ -309,8 +330,11 @@ impl JobSpec {
 
     /// Check every value against its admissible range.
     pub fn validate(&self) -> Result<(), SpecError> {
+        // Bounds allow one part in 1e12, so a value at a bound survives the unit round trip of
+        // the canonical form (1000 nm → m → 1000.0000000000001 nm).
+        const SLACK: f64 = 1e-12;
         fn range(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), SpecError> {
-            if !v.is_finite() || v < lo || v > hi {
+            if !v.is_finite() || v < lo - lo.abs() * SLACK || v > hi + hi.abs() * SLACK {
                 Err(SpecError::new(
                     field,
                     format!("must be between {lo} and {hi} {unit}, got {v}"),
@@ -320,7 +344,7 @@ impl JobSpec {
             }
         }
         fn positive(field: &str, v: f64, hi: f64, unit: &str) -> Result<(), SpecError> {
-            if !v.is_finite() || v <= 0.0 || v > hi {
+            if !v.is_finite() || v <= 0.0 || v > hi + hi.abs() * SLACK {
                 Err(SpecError::new(
                     field,
                     format!("must be positive and at most {hi} {unit}, got {v}"),
@@ -339,7 +363,7 @@ impl JobSpec {
                 Ok(())
             }
         }
-        if self.name.len() > 200 {
+        if self.name.chars().count() > 200 {
             return Err(SpecError::new("/name", "must be at most 200 characters"));
         }
         range(

@@ -74,8 +74,15 @@ impl Bodies {
 pub struct Bond {
     pub a: u32,
     pub b: u32,
-    /// Joint spring stiffness per unit depth, N/m².
+    /// Joint spring stiffness per unit depth, N/m²: a penalty that keeps the joint closed, set
+    /// per stage (see `Scene::set_stage`), never stiffer than `k_layer`.
     pub k_axial: f64,
+    /// Axial stiffness of the layer itself, E·t/l, N/m².
+    pub k_layer: f64,
+    /// Load on the whole plate per unit stress, i.e. the plate length, m.
+    pub plate_len: f64,
+    /// Length of one segment, m.
+    pub seg_len: f64,
     /// Rotational spring k_θ = E I / l per unit depth, N·m/m/rad.
     pub k_bend: f64,
 }

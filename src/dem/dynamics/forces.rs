@@ -159,6 +159,8 @@ struct BodyOut {
     overlap: f64,
     /// Smallest surface gap to a wall, m.
     wall_gap: f64,
+    /// Smallest surface gap to the top platen, m.
+    top_gap: f64,
     reactions: Vec<Reaction>,
 }
 
@@ -206,6 +208,10 @@ pub struct Forces {
     pub partners: Vec<u32>,
     /// Smallest surface gap of each body to any neighbour or wall, m (for the step cap).
     pub min_gap: Vec<f64>,
+    /// Smallest gap between the top platen and any plate end, m (for the platen's step cap).
+    pub top_gap: f64,
+    /// Thinnest body, m.
+    pub thinnest: f64,
     /// Strip-ray evaluations and pair checks of this evaluation.
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
@@ -262,6 +268,8 @@ impl Forces {
         self.top_stiff = 0.0;
         self.bottom_force = 0.0;
         self.max_overlap_ratio = 0.0;
+        self.top_gap = f64::INFINITY;
+        self.thinnest = bodies.thick.iter().cloned().fold(f64::INFINITY, f64::min);
         let mut evals = 0u64;
         for o in &self.outs {
             self.force.push(o.f);
@@ -271,6 +279,7 @@ impl Forces {
             self.scale.push(o.scale);
             self.partners.push(o.partners);
             self.min_gap.push(o.wall_gap);
+            self.top_gap = self.top_gap.min(o.top_gap);
             self.top_force += o.top_f;
             self.top_stiff += o.top_stiff;
             self.max_overlap_ratio = self.max_overlap_ratio.max(o.overlap);
@@ -401,6 +410,7 @@ fn body_pass(
     out.partners = 0;
     out.overlap = 0.0;
     out.wall_gap = f64::INFINITY;
+    out.top_gap = f64::INFINITY;
     out.reactions.clear();
     let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
@@ -563,6 +573,7 @@ fn body_pass(
     let (e1, e2) = si.ends();
     let half_t = 0.5 * si.thick;
     for e in [e1, e2] {
+        out.top_gap = out.top_gap.min(cell.top - e.y - half_t);
         let mut push = |delta: f64, wn: V2| {
             out.wall_gap = out.wall_gap.min(-delta);
             if delta > 0.0 {

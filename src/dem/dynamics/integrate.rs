@@ -19,9 +19,12 @@ pub struct Integrator {
     pub alpha: f64,
     /// Fraction f of the critical step.
     pub factor: f64,
-    /// Largest displacement of any point of a body per step, m. A body also moves at most
-    /// [`GAP_CAP`] of its smallest surface gap per step (but at least [`MIN_CAP`] of its
-    /// thickness), so light bodies slow down before they meet a stiff contact.
+    /// Largest displacement of any point of a body (or the platen) per step, m: a quarter of
+    /// the neighbour-list skin, so no pair can come into range unseen within one step. Within
+    /// that bound a body moves at most [`GAP_CAP`] of its smallest surface gap per step (but at
+    /// least [`MIN_CAP`] of its thickness): it can never tunnel through a neighbour, and it
+    /// slows down before it meets a stiff contact, while a plate far from everything moves
+    /// freely.
     pub cap: f64,
     /// Stiffness floor for bodies with no interaction, N/m².
     pub stiff_floor: f64,
@@ -41,7 +44,7 @@ pub struct Integrator {
 /// Fraction of a body's smallest surface gap it may move in one step.
 const GAP_CAP: f64 = 0.2;
 /// Smallest per-step displacement cap, as a fraction of the body's thickness.
-const MIN_CAP: f64 = 0.02;
+const MIN_CAP: f64 = 0.1;
 
 /// Per-step decay of the effective stiffness.
 const STIFF_DECAY: f64 = 0.99;
@@ -122,24 +125,34 @@ impl Integrator {
             if let Some(f) = top_net {
                 power += f * cell.top_vel;
             }
+            // FIRE's velocity reset is global for the bodies, so coherent modes (a column
+            // compressing under the platen) keep their momentum; a body's rotation also stops
+            // on its own when it turns against its torque, so one plate spinning past its
+            // equilibrium cannot ride on the others' power. The platen is left out of the
+            // reset: it follows its own net force, and resets caused by chattering contacts
+            // would otherwise stall it (on unloading above all).
+            let a = self.fire_a;
+            if power <= 0.0 {
+                bodies.vel.iter_mut().for_each(|v| *v = V2::zeros());
+                bodies.omega.iter_mut().for_each(|w| *w = 0.0);
+            }
+            for i in 0..n {
+                let f = forces.force[i];
+                let fnorm = f.norm();
+                if fnorm > 0.0 {
+                    bodies.vel[i] =
+                        bodies.vel[i] * (1.0 - a) + f * (a * bodies.vel[i].norm() / fnorm);
+                }
+                if forces.torque[i] * bodies.omega[i] < 0.0 {
+                    bodies.omega[i] = 0.0;
+                }
+            }
+            if let Some(f) = top_net {
+                if f * cell.top_vel < 0.0 {
+                    cell.top_vel = 0.0;
+                }
+            }
             if power > 0.0 {
-                let a = self.fire_a;
-                for i in 0..n {
-                    let f = forces.force[i];
-                    let fnorm = f.norm();
-                    if fnorm > 0.0 {
-                        bodies.vel[i] =
-                            bodies.vel[i] * (1.0 - a) + f * (a * bodies.vel[i].norm() / fnorm);
-                    }
-                    let t = forces.torque[i];
-                    if t != 0.0 {
-                        bodies.omega[i] =
-                            bodies.omega[i] * (1.0 - a) + t.signum() * a * bodies.omega[i].abs();
-                    }
-                }
-                if let Some(f) = top_net {
-                    cell.top_vel = cell.top_vel * (1.0 - a) + f.signum() * a * cell.top_vel.abs();
-                }
                 self.fire_pos += 1;
                 if self.fire_pos > FIRE_NMIN {
                     self.fire_dt = (self.fire_dt * 1.1).min(FIRE_DT_MAX);
@@ -149,9 +162,6 @@ impl Integrator {
                 self.fire_dt = (self.fire_dt * 0.5).max(FIRE_DT_MIN);
                 self.fire_a = FIRE_A0;
                 self.fire_pos = 0;
-                bodies.vel.iter_mut().for_each(|v| *v = V2::zeros());
-                bodies.omega.iter_mut().for_each(|w| *w = 0.0);
-                cell.top_vel = 0.0;
             }
         }
         let dt = self.dt();
@@ -203,7 +213,10 @@ impl Integrator {
             }
             let m = self.mass(self.ktop);
             let mut v = cell.top_vel + self.damp(f, cell.top_vel) / m * dt;
-            v = v.clamp(-self.cap / dt, self.cap / dt);
+            let cap = self
+                .cap
+                .min((GAP_CAP * forces.top_gap).max(MIN_CAP * forces.thinnest));
+            v = v.clamp(-cap / dt, cap / dt);
             cell.top_vel = v;
             cell.top += v * dt;
         }
