@@ -353,7 +353,9 @@ paths:
           description: The OpenAPI document.
           content:
             application/yaml:
-              schema: { type: string }
+              schema:
+                type: object
+                required: [openapi, info, paths, components]
   /:
     get:
       tags: [page]
@@ -721,66 +723,88 @@ components:
     MineralSpec:
       type: object
       description: Optional per-mineral overrides; absent fields take the mineral's defaults.
+      additionalProperties: false
       properties:
-        specific_surface_m2_per_g: { type: number }
-        cec_meq_per_100g: { type: number }
-        specific_gravity: { type: number }
-        length_nm: { type: number }
-        thickness_nm: { type: number }
-        hamaker_j: { type: number }
+        specific_surface_m2_per_g: { type: number, exclusiveMinimum: 0, maximum: 3000 }
+        cec_meq_per_100g: { type: number, exclusiveMinimum: 0, maximum: 1000 }
+        specific_gravity: { type: number, minimum: 1, maximum: 10 }
+        length_nm: { type: number, minimum: 5, maximum: 100000 }
+        thickness_nm:
+          type: number
+          minimum: 0.1
+          maximum: 1000
+          description: Default 2000/(S·Gs) nm (paper Eq. 5), which must fall in the same range.
+        hamaker_j: { type: number, minimum: 0, maximum: 1.0e-18 }
         flexible: { type: boolean }
-        segments: { type: integer }
-        layers_per_particle: { type: integer }
-        youngs_modulus_gpa: { type: number }
+        segments: { type: integer, minimum: 1, maximum: 64 }
+        layers_per_particle: { type: integer, minimum: 1, maximum: 100 }
+        youngs_modulus_gpa: { type: number, exclusiveMinimum: 0, maximum: 10000 }
     JobSpec:
       type: object
       description: |
         What to compute. Every field is optional (`{}` is valid) and unknown fields are rejected
-        with 422; see physics.md for the defaults and admissible ranges. The server also limits
+        with 422; see physics.md for the defaults. The ranges below are the admissible ones;
+        beyond them the server checks what a schema cannot say (422 naming the field): loading
+        stages strictly increasing, unloading stages strictly decreasing below the last loading
+        stage, a mineral's derived default thickness in range, and its own limits on
         `sample.particles` (`max_particles`) and the number of stages (`max_stages`).
+      additionalProperties: false
       properties:
         name: { type: string, maxLength: 200 }
         model: { $ref: '#/components/schemas/Model' }
         van_der_waals: { type: boolean }
         mixture:
           type: object
+          additionalProperties: false
           properties:
             montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
         fluid:
           type: object
+          additionalProperties: false
           properties:
-            concentration_mol_per_l: { type: number }
+            concentration_mol_per_l: { type: number, minimum: 1.0e-7, maximum: 1 }
             valence: { type: integer, minimum: 1, maximum: 3 }
-            temperature_k: { type: number }
-            relative_permittivity: { type: number }
+            temperature_k: { type: number, minimum: 250, maximum: 450 }
+            relative_permittivity: { type: number, minimum: 1, maximum: 200 }
             boundary_condition: { enum: [constant_potential, constant_charge] }
         minerals:
           type: object
+          additionalProperties: false
           properties:
             montmorillonite: { $ref: '#/components/schemas/MineralSpec' }
             kaolinite: { $ref: '#/components/schemas/MineralSpec' }
         sample:
           type: object
+          additionalProperties: false
           properties:
-            particles: { type: integer, minimum: 1 }
-            seed: { type: integer, minimum: 0 }
+            particles: { type: integer, minimum: 1, maximum: 1000000 }
+            seed: { type: integer, minimum: 0, maximum: 18446744073709551615 }
             fabric: { enum: [random, parallel] }
             lateral_boundary: { enum: [periodic, walls] }
-            initial_void_ratio: { type: number }
+            initial_void_ratio: { type: number, minimum: 0.5, maximum: 200 }
         loading:
           type: object
+          additionalProperties: false
           properties:
-            stages_kpa: { type: array, items: { type: number } }
-            unloading_kpa: { type: array, items: { type: number } }
+            stages_kpa:
+              type: array
+              minItems: 1
+              maxItems: 1000
+              items: { type: number, exclusiveMinimum: 0, maximum: 1.0e7 }
+            unloading_kpa:
+              type: array
+              maxItems: 1000
+              items: { type: number, exclusiveMinimum: 0, maximum: 1.0e7 }
         solver:
           type: object
+          additionalProperties: false
           properties:
             scheme: { enum: [fire, cundall] }
-            damping: { type: number }
-            tolerance: { type: number }
-            max_steps_per_stage: { type: integer, minimum: 1 }
-            time_step_factor: { type: number }
-            strips_per_face: { type: integer, minimum: 1 }
-            friction_coefficient: { type: number }
-            max_overlap_ratio: { type: number }
-            threads: { type: integer, minimum: 1 }
+            damping: { type: number, minimum: 0, maximum: 0.99 }
+            tolerance: { type: number, minimum: 1.0e-9, maximum: 0.5 }
+            max_steps_per_stage: { type: integer, minimum: 1, maximum: 1000000000 }
+            time_step_factor: { type: number, minimum: 1.0e-3, maximum: 1 }
+            strips_per_face: { type: integer, minimum: 1, maximum: 1000 }
+            friction_coefficient: { type: number, minimum: 0, maximum: 10 }
+            max_overlap_ratio: { type: number, minimum: 1.0e-4, maximum: 0.5 }
+            threads: { type: integer, minimum: 1, maximum: 256 }
