@@ -101,10 +101,17 @@ pub fn spec_from_params(
         by_pointer.push((format!("/{}", parts.join("/")), name.clone()));
     }
     doc.insert("model".into(), json!("dem"));
+    // The parameter an error is about: the one at the field or holding it (`mixture` for
+    // `/mixture/x`), else one inside it (`a.b` when `/a` is an unknown field).
     let name_of = |field: &str| {
         by_pointer
             .iter()
             .find(|(ptr, _)| field == ptr || field.starts_with(&format!("{ptr}/")))
+            .or_else(|| {
+                by_pointer
+                    .iter()
+                    .find(|(ptr, _)| ptr.starts_with(&format!("{field}/")))
+            })
             .map(|(_, n)| n.clone())
             .unwrap_or_else(|| field.trim_start_matches('/').replace('/', "."))
     };
@@ -254,7 +261,10 @@ pub async fn handler(
     if refine && !authorized(&state, &headers) {
         return Err(ApiError::unauthorized());
     }
-    let spec = spec_from_params(&q, |s| super::routes::check_limits(&state, s))?;
+    let spec = spec_from_params(&q, |s| {
+        super::routes::check_canonical(s)?;
+        super::routes::check_limits(&state, s)
+    })?;
     let f = spec.mixture.montmorillonite_fraction;
     let family = family_hash(&spec);
     let theory = theory_at(&spec, f);

@@ -185,9 +185,27 @@ pub(super) fn check_limits(state: &AppState, spec: &JobSpec) -> ApiResult<()> {
     Ok(())
 }
 
+/// Check what the server stores of a spec, its canonical form (every mineral default filled
+/// in, derived ones such as the Eq. 5 thickness included): a worker validates it again before
+/// computing, so a spec whose defaults fall out of range is refused now, naming the field,
+/// rather than failing later as a job.
+pub(super) fn check_canonical(spec: &JobSpec) -> ApiResult<()> {
+    spec.canonical().validate().map_err(|e| {
+        ApiError::unprocessable(
+            format!(
+                "{} (as filled in from the mineral's other fields and defaults: give it explicitly \
+                 or change them)",
+                e.message
+            ),
+            e.field,
+        )
+    })
+}
+
 /// Parse a request body into a validated spec within the limits.
 pub(super) fn spec_of(state: &AppState, value: Value) -> ApiResult<JobSpec> {
     let spec = JobSpec::from_value(value)?;
+    check_canonical(&spec)?;
     check_limits(state, &spec)?;
     Ok(spec)
 }
