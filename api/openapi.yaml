@@ -59,6 +59,12 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
+          links:
+            GetJob: { operationId: getJob, parameters: { id: '$response.body#/id' } }
+            GetJobResult: { operationId: getJobResult, parameters: { id: '$response.body#/id' } }
+            GetJobCurveCsv: { operationId: getJobCurveCsv, parameters: { id: '$response.body#/id' } }
+            CancelJob: { operationId: cancelJob, parameters: { id: '$response.body#/id' } }
+            DeleteJob: { operationId: deleteJob, parameters: { id: '$response.body#/id' } }
         '400': { $ref: '#/components/responses/Error' }
         '401': { $ref: '#/components/responses/Error' }
         '413': { $ref: '#/components/responses/Error' }
@@ -78,7 +84,7 @@ paths:
           schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
         - name: offset
           in: query
-          schema: { type: integer, minimum: 0, default: 0 }
+          schema: { type: integer, minimum: 0, maximum: 9223372036854775807, default: 0 }
       responses:
         '200':
           description: A page of jobs.
@@ -150,7 +156,7 @@ paths:
       - name: Last-Event-ID
         in: header
         description: Resume after this event id (only newer events are sent).
-        schema: { type: integer, minimum: 0 }
+        schema: { type: integer, minimum: 0, maximum: 18446744073709551615 }
     get:
       tags: [jobs]
       operationId: getJobEvents
@@ -168,7 +174,7 @@ paths:
           description: The event stream.
           content:
             text/event-stream:
-              schema: { type: string }
+              schema: { $ref: '#/components/schemas/JobEvent' }
         '400': { $ref: '#/components/responses/Error' }
         '404': { $ref: '#/components/responses/Error' }
   /api/jobs/{id}/cancel:
@@ -219,6 +225,9 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Sweep' }
+          links:
+            GetSweep: { operationId: getSweep, parameters: { id: '$response.body#/id' } }
+            GetSweepTableCsv: { operationId: getSweepTableCsv, parameters: { id: '$response.body#/id' } }
         '400': { $ref: '#/components/responses/Error' }
         '401': { $ref: '#/components/responses/Error' }
         '413': { $ref: '#/components/responses/Error' }
@@ -244,7 +253,7 @@ paths:
       - $ref: '#/components/parameters/SweepId'
       - name: Last-Event-ID
         in: header
-        schema: { type: integer, minimum: 0 }
+        schema: { type: integer, minimum: 0, maximum: 18446744073709551615 }
     get:
       tags: [sweeps]
       operationId: getSweepEvents
@@ -258,7 +267,7 @@ paths:
           description: The event stream.
           content:
             text/event-stream:
-              schema: { type: string }
+              schema: { $ref: '#/components/schemas/SweepEvent' }
         '400': { $ref: '#/components/responses/Error' }
         '404': { $ref: '#/components/responses/Error' }
   /api/sweeps/{id}/table.csv:
@@ -519,6 +528,37 @@ components:
         queue_depth: { type: integer, minimum: 0 }
         queue_capacity: { type: integer, minimum: 1 }
         running: { type: integer, minimum: 0 }
+    JobEvent:
+      description: One server-sent event of a job (each event of the stream; OpenAPI 3.1 style).
+      type: object
+      required: [event, id, data]
+      properties:
+        event: { enum: [progress, result, error] }
+        id: { type: string, pattern: '^[0-9]+$' }
+        data:
+          type: string
+          description: JSON text, a `ProgressEvent`, `JobResult` or `ErrorEvent` by `event`.
+          contentMediaType: application/json
+          contentSchema:
+            oneOf:
+              - { $ref: '#/components/schemas/ProgressEvent' }
+              - { $ref: '#/components/schemas/JobResult' }
+              - { $ref: '#/components/schemas/ErrorEvent' }
+    SweepEvent:
+      description: One server-sent event of a sweep.
+      type: object
+      required: [event, id, data]
+      properties:
+        event: { enum: [progress, result] }
+        id: { type: string, pattern: '^[0-9]+$' }
+        data:
+          type: string
+          description: JSON text, a `SweepProgressEvent` or `Sweep` by `event`.
+          contentMediaType: application/json
+          contentSchema:
+            oneOf:
+              - { $ref: '#/components/schemas/SweepProgressEvent' }
+              - { $ref: '#/components/schemas/Sweep' }
     ProgressEvent:
       description: Data of an SSE `progress` event.
       type: object
@@ -722,23 +762,23 @@ components:
           items: { type: string }
     MineralSpec:
       type: object
-      description: Optional per-mineral overrides; absent fields take the mineral's defaults.
+      description: Optional per-mineral overrides; absent (or null) fields take the mineral's defaults.
       additionalProperties: false
       properties:
-        specific_surface_m2_per_g: { type: number, exclusiveMinimum: 0, maximum: 3000 }
-        cec_meq_per_100g: { type: number, exclusiveMinimum: 0, maximum: 1000 }
-        specific_gravity: { type: number, minimum: 1, maximum: 10 }
-        length_nm: { type: number, minimum: 5, maximum: 100000 }
+        specific_surface_m2_per_g: { type: [number, 'null'], exclusiveMinimum: 0, maximum: 3000 }
+        cec_meq_per_100g: { type: [number, 'null'], exclusiveMinimum: 0, maximum: 1000 }
+        specific_gravity: { type: [number, 'null'], minimum: 1, maximum: 10 }
+        length_nm: { type: [number, 'null'], minimum: 5, maximum: 100000 }
         thickness_nm:
-          type: number
+          type: [number, 'null']
           minimum: 0.1
           maximum: 1000
           description: Default 2000/(S·Gs) nm (paper Eq. 5), which must fall in the same range.
-        hamaker_j: { type: number, minimum: 0, maximum: 1.0e-18 }
-        flexible: { type: boolean }
-        segments: { type: integer, minimum: 1, maximum: 64 }
-        layers_per_particle: { type: integer, minimum: 1, maximum: 100 }
-        youngs_modulus_gpa: { type: number, exclusiveMinimum: 0, maximum: 10000 }
+        hamaker_j: { type: [number, 'null'], minimum: 0, maximum: 1.0e-18 }
+        flexible: { type: [boolean, 'null'] }
+        segments: { type: [integer, 'null'], minimum: 1, maximum: 64 }
+        layers_per_particle: { type: [integer, 'null'], minimum: 1, maximum: 100 }
+        youngs_modulus_gpa: { type: [number, 'null'], exclusiveMinimum: 0, maximum: 10000 }
     JobSpec:
       type: object
       description: |
@@ -781,7 +821,7 @@ components:
             seed: { type: integer, minimum: 0, maximum: 18446744073709551615 }
             fabric: { enum: [random, parallel] }
             lateral_boundary: { enum: [periodic, walls] }
-            initial_void_ratio: { type: number, minimum: 0.5, maximum: 200 }
+            initial_void_ratio: { type: [number, 'null'], minimum: 0.5, maximum: 200 }
         loading:
           type: object
           additionalProperties: false
@@ -804,7 +844,7 @@ components:
             tolerance: { type: number, minimum: 1.0e-9, maximum: 0.5 }
             max_steps_per_stage: { type: integer, minimum: 1, maximum: 1000000000 }
             time_step_factor: { type: number, minimum: 1.0e-3, maximum: 1 }
-            strips_per_face: { type: integer, minimum: 1, maximum: 1000 }
+            strips_per_face: { type: [integer, 'null'], minimum: 1, maximum: 1000 }
             friction_coefficient: { type: number, minimum: 0, maximum: 10 }
             max_overlap_ratio: { type: number, minimum: 1.0e-4, maximum: 0.5 }
-            threads: { type: integer, minimum: 1, maximum: 256 }
+            threads: { type: [integer, 'null'], minimum: 1, maximum: 256 }

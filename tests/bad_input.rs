@@ -338,15 +338,22 @@ fn the_server_answers_mutated_job_specs_with_4xx_naming_the_field() {
         .run(&spec_text(), |text| {
             let r = post(&rt, &t, "/api/jobs", &text);
             tally.add(r.status);
+            let doc = serde_json::from_str::<Value>(&text).ok();
+            let in_contract = doc.as_ref().is_some_and(|d| is_valid(&t.doc, "JobSpec", d));
             match judge(&text)? {
-                // Over a server limit, or a derived default out of range in the canonical form.
+                // Over a server limit, a derived default out of range in the canonical form,
+                // or outside the contract (a section given as an array, read by position).
                 Ok(spec) if r.status == 422 => prop_assert!(
                     r.json["limit"].is_string()
                         || spec.canonical().validate().err().map(|e| e.field)
-                            == r.json["field"].as_str().map(String::from),
+                            == r.json["field"].as_str().map(String::from)
+                        || !in_contract,
                     "{r:?}"
                 ),
-                Ok(_) => prop_assert!([200, 201, 503].contains(&r.status), "{r:?}"),
+                Ok(_) => {
+                    prop_assert!([200, 201, 503].contains(&r.status), "{r:?}");
+                    prop_assert!(in_contract, "accepted outside the contract: {text}");
+                }
                 Err(_) if serde_json::from_str::<Value>(&text).is_err() => {
                     prop_assert_eq!(r.status, 400, "{:?}", r)
                 }
@@ -526,5 +533,33 @@ fn a_default_derived_out_of_range_is_refused_at_submission_naming_the_field() {
         let field = format!("/minerals/{mineral}/thickness_nm");
         assert_eq!(r.json["field"], field.as_str(), "{r:?}");
     }
+    rt.block_on(t.stop());
+}
+
+#[test]
+fn a_valid_spec_the_theory_model_cannot_compute_gets_no_5xx() {
+    let (rt, mut t) = server();
+    // A vanishing CEC: valid (positive), but the theory model panics on it at 50 %.
+    let minerals = json!({"kaolinite": {"cec_meq_per_100g": 5e-324}});
+    let base = json!({"model": "theory", "minerals": minerals});
+    let sweep = json!({"base": base, "montmorillonite_fractions": [0.5]}).to_string();
+    let r = post(&rt, &t, "/api/sweeps", &sweep);
+    assert_eq!(r.status, 201, "{r:?}");
+    assert_eq!(
+        r.json["table"][0]["theory"],
+        json!({"cc": null, "cs": null})
+    );
+    let q = "montmorillonite_fraction=0.5&minerals.kaolinite.cec_meq_per_100g=5e-324";
+    let r = rt.block_on(t.get(&format!("/api/predict?{q}"), &[]));
+    assert_eq!(
+        (r.status, &r.json["source"]),
+        (200, &json!("theory")),
+        "{r:?}"
+    );
+    // As a job it fails with the reason, and the server goes on.
+    let r = post(&rt, &t, "/api/jobs", &base.to_string());
+    let id = r.json["id"].as_str().unwrap().to_string();
+    let job = rt.block_on(t.wait_status(&id, "failed"));
+    assert!(job["error"].as_str().unwrap().contains("panicked"), "{job}");
     rt.block_on(t.stop());
 }

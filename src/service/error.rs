@@ -106,7 +106,9 @@ impl std::fmt::Display for ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        if self.status.is_server_error() {
+        if self.status == StatusCode::SERVICE_UNAVAILABLE {
+            tracing::warn!(status = %self.status, error = %self.error, "request refused");
+        } else if self.status.is_server_error() {
             tracing::error!(status = %self.status, error = %self.error, "request failed");
         } else {
             tracing::debug!(status = %self.status, error = %self.error, "request rejected");

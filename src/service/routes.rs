@@ -202,9 +202,36 @@ pub(super) fn check_canonical(spec: &JobSpec) -> ApiResult<()> {
     })
 }
 
+/// The sections of a spec, which must be JSON objects: serde would also read each from an
+/// array (its fields by position), which the contract does not allow.
+const SECTIONS: &[&str] = &[
+    "/mixture",
+    "/fluid",
+    "/minerals",
+    "/minerals/montmorillonite",
+    "/minerals/kaolinite",
+    "/sample",
+    "/loading",
+    "/solver",
+];
+
+fn check_sections(value: &Value) -> ApiResult<()> {
+    match SECTIONS
+        .iter()
+        .find(|p| value.pointer(p).is_some_and(|v| !v.is_object()))
+    {
+        Some(p) => Err(ApiError::unprocessable(
+            format!("must be an object, got {}", value.pointer(p).unwrap()),
+            *p,
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Parse a request body into a validated spec within the limits.
 pub(super) fn spec_of(state: &AppState, value: Value) -> ApiResult<JobSpec> {
-    let spec = JobSpec::from_value(value)?;
+    let spec = JobSpec::from_value(value.clone())?;
+    check_sections(&value)?;
     check_canonical(&spec)?;
     check_limits(state, &spec)?;
     Ok(spec)
@@ -310,7 +337,7 @@ async fn list_jobs(
         &q,
         "offset",
         |s| s.parse::<u64>().ok().filter(|n| *n <= i64::MAX as u64),
-        "a non-negative integer",
+        &format!("an integer from 0 to {}", i64::MAX),
     )?
     .unwrap_or(0);
     let (jobs, total) = state

@@ -32,12 +32,18 @@ pub const MAX_SEEDS: u64 = 20;
 /// How often a sweep's event stream looks for changes.
 const POLL: Duration = Duration::from_millis(250);
 
-/// The theory indices of `spec` at fraction `f`.
+/// The theory indices of `spec` at fraction `f`; none when the theory model cannot compute
+/// the spec (it panics on some valid but extreme ones, e.g. a CEC of 1e-300): they annotate a
+/// sweep or prediction, which must not fail with them.
 pub fn theory_at(spec: &JobSpec, f: f64) -> TheoryIndices {
     let mut s = spec.clone();
     s.model = Model::Theory;
     s.mixture.montmorillonite_fraction = f;
-    let r = dem::theory::run(&s);
+    let run = std::panic::catch_unwind(|| dem::theory::run(&s));
+    let Ok(r) = run else {
+        tracing::warn!(fraction = f, "the theory model panicked; no theory indices");
+        return TheoryIndices { cc: None, cs: None };
+    };
     TheoryIndices {
         cc: r.cc.map(|x| x.value).filter(|v| v.is_finite()),
         cs: r.cs.map(|x| x.value).filter(|v| v.is_finite()),

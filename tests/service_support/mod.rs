@@ -48,6 +48,17 @@ pub fn validate(doc: &Value, schema: &Value, instance: &Value, what: &str) {
     );
 }
 
+/// Whether `instance` matches the named component schema.
+pub fn is_valid(doc: &Value, name: &str, instance: &Value) -> bool {
+    let mut root = json!({ "$ref": format!("#/components/schemas/{name}") });
+    root["$schema"] = json!("https://json-schema.org/draft/2020-12/schema");
+    root["components"] = doc["components"].clone();
+    jsonschema::options()
+        .build(&root)
+        .expect("schema compiles")
+        .is_valid(instance)
+}
+
 /// Validate against a named component schema.
 pub fn validate_named(doc: &Value, name: &str, instance: &Value) {
     validate(
