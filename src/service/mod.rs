@@ -8,6 +8,7 @@ pub mod config;
 pub mod error;
 pub mod events;
 pub mod job;
+pub mod load;
 pub mod metrics;
 pub mod predict;
 pub mod queue;
