@@ -212,6 +212,47 @@ async fn job_json(client: &reqwest::Client, url: &str, id: &str) -> serde_json::
     get_json(client, &format!("{url}/api/jobs/{id}")).await
 }
 
+async fn submit(client: &reqwest::Client, url: &str, spec: &serde_json::Value) -> String {
+    let job: serde_json::Value = client
+        .post(format!("{url}/api/jobs"))
+        .json(spec)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    job["id"].as_str().expect("a job id").to_string()
+}
+
+/// Poll a job until `pred` holds (30 s at most).
+async fn wait_for(
+    client: &reqwest::Client,
+    url: &str,
+    id: &str,
+    pred: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let j = job_json(client, url, id).await;
+        if pred(&j) {
+            return j;
+        }
+        assert!(Instant::now() < deadline, "{j}");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+fn integrity(db: &std::path::Path) -> String {
+    let conn = rusqlite::Connection::open(db).unwrap();
+    conn.query_row("PRAGMA integrity_check", [], |r| r.get(0))
+        .unwrap()
+}
+
+/// SIGKILL mid-DEM-job, then a restart on the same database: the DEM job is never lost (it
+/// ends succeeded or failed as `interrupted`; after one interruption it runs again to the end),
+/// the theory job that had finished is untouched, and the database passes SQLite's integrity
+/// check, right after the kill and after the restarted server stops.
 #[tokio::test]
 async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
     let dir = tempfile::tempdir().unwrap();
@@ -226,39 +267,31 @@ async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
     ];
     let (mut child, url) = spawn(&args, &[]);
     let client = reqwest::Client::new();
-    let spec = serde_json::json!({
-        "model": "dem",
-        "sample": { "particles": 10, "seed": 5 },
-        "loading": { "stages_kpa": [10, 100], "unloading_kpa": [50] },
-        "solver": { "max_steps_per_stage": 6000 },
-    });
-    let job: serde_json::Value = client
-        .post(format!("{url}/api/jobs"))
-        .json(&spec)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let id = job["id"].as_str().unwrap().to_string();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        let j = job_json(&client, &url, &id).await;
-        if j["status"] == "running" {
-            break;
-        }
-        assert!(Instant::now() < deadline, "{j}");
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
-    child.kill().unwrap();
+    let theory = submit(&client, &url, &serde_json::json!({"model": "theory"})).await;
+    let finished = wait_for(&client, &url, &theory, |j| j["status"] == "succeeded").await;
+    // api/examples/dem-small.json, cut down to a few seconds.
+    let mut spec: serde_json::Value =
+        serde_json::from_str(include_str!("../api/examples/dem-small.json")).unwrap();
+    spec["sample"]["particles"] = 10.into();
+    spec["loading"] = serde_json::json!({ "stages_kpa": [10, 100], "unloading_kpa": [50] });
+    spec["solver"] = serde_json::json!({ "max_steps_per_stage": 10000 });
+    let id = submit(&client, &url, &spec).await;
+    wait_for(&client, &url, &id, |j| {
+        j["status"] == "running" && j["progress"].as_f64().unwrap() > 0.0
+    })
+    .await;
+    child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
+    assert_eq!(integrity(&db), "ok", "after the kill");
 
     let (mut child, url) = spawn(&args, &[]);
     let deadline = Instant::now() + Duration::from_secs(60);
     let done = loop {
         let j = job_json(&client, &url, &id).await;
-        if j["status"] == "succeeded" {
+        let interrupted = j["error"]
+            .as_str()
+            .is_some_and(|e| e.starts_with("interrupted"));
+        if j["status"] == "succeeded" || (j["status"] == "failed" && interrupted) {
             break j;
         }
         assert!(
@@ -268,10 +301,16 @@ async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
         assert!(Instant::now() < deadline, "{j}");
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
+    assert_eq!(job_json(&client, &url, &theory).await, finished);
     let _ = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status();
-    let _ = child.wait();
+    assert!(child.wait().unwrap().success());
+    assert_eq!(
+        done["status"], "succeeded",
+        "one interruption reruns: {done}"
+    );
     assert_eq!(done["attempts"], 2);
     assert_eq!(done["result"]["model"], "dem");
+    assert_eq!(integrity(&db), "ok", "after the restart");
 }
