@@ -519,36 +519,34 @@ fn the_server_answers_random_predict_queries_with_200_or_422_naming_the_paramete
 }
 
 #[test]
-fn a_default_derived_out_of_range_is_refused_at_submission_naming_the_field() {
+fn a_derived_value_out_of_range_is_refused_naming_the_field_and_a_bound_is_accepted() {
     let (rt, mut t) = server();
-    // Eq. 5 thickness 2000/(S·Gs) = 2000/(0.001·2.6) nm, far above 1000 nm; and 1000 nm
-    // exactly, which the canonical form's unit round trip turns into 1000.0000000000001.
-    for (mineral, body) in [
-        ("kaolinite", json!({"specific_surface_m2_per_g": 0.001})),
-        ("montmorillonite", json!({"thickness_nm": 1000})),
-    ] {
-        let spec = json!({"model": "theory", "minerals": {mineral: body}});
-        let r = post(&rt, &t, "/api/jobs", &spec.to_string());
-        assert_eq!(r.status, 422, "{r:?}");
-        let field = format!("/minerals/{mineral}/thickness_nm");
-        assert_eq!(r.json["field"], field.as_str(), "{r:?}");
-    }
+    // Eq. 5 thickness 2000/(S·Gs) = 2000/(0.001·2.6) nm, far above 1000 nm.
+    let spec =
+        json!({"model": "theory", "minerals": {"kaolinite": {"specific_surface_m2_per_g": 0.001}}});
+    let r = post(&rt, &t, "/api/jobs", &spec.to_string());
+    assert_eq!(r.status, 422, "{r:?}");
+    assert_eq!(r.json["field"], "/minerals/kaolinite/thickness_nm", "{r:?}");
+    // 1000 nm exactly, the documented maximum, survives the canonical form's unit round trip.
+    let spec = json!({"model": "theory", "minerals": {"montmorillonite": {"thickness_nm": 1000}}});
+    let r = post(&rt, &t, "/api/jobs", &spec.to_string());
+    assert_eq!(r.status, 201, "{r:?}");
     rt.block_on(t.stop());
 }
 
 #[test]
-fn a_valid_spec_the_theory_model_cannot_compute_gets_no_5xx() {
+fn a_vanishing_surface_charge_is_computed_not_a_5xx() {
     let (rt, mut t) = server();
-    // A vanishing CEC: valid (positive), but the theory model panics on it at 50 %.
+    // A vanishing CEC: valid (positive). It once panicked the theory model at 50 %.
     let minerals = json!({"kaolinite": {"cec_meq_per_100g": 5e-324}});
     let base = json!({"model": "theory", "minerals": minerals});
     let sweep = json!({"base": base, "montmorillonite_fractions": [0.5]}).to_string();
     let r = post(&rt, &t, "/api/sweeps", &sweep);
     assert_eq!(r.status, 201, "{r:?}");
-    assert_eq!(
-        r.json["table"][0]["theory"],
-        json!({"cc": null, "cs": null})
-    );
+    for index in ["cc", "cs"] {
+        let v = &r.json["table"][0]["theory"][index];
+        assert!(v.as_f64().is_some_and(f64::is_finite), "{index}: {r:?}");
+    }
     let q = "montmorillonite_fraction=0.5&minerals.kaolinite.cec_meq_per_100g=5e-324";
     let r = rt.block_on(t.get(&format!("/api/predict?{q}"), &[]));
     assert_eq!(
@@ -556,10 +554,8 @@ fn a_valid_spec_the_theory_model_cannot_compute_gets_no_5xx() {
         (200, &json!("theory")),
         "{r:?}"
     );
-    // As a job it fails with the reason, and the server goes on.
     let r = post(&rt, &t, "/api/jobs", &base.to_string());
     let id = r.json["id"].as_str().unwrap().to_string();
-    let job = rt.block_on(t.wait_status(&id, "failed"));
-    assert!(job["error"].as_str().unwrap().contains("panicked"), "{job}");
+    rt.block_on(t.wait_status(&id, "succeeded"));
     rt.block_on(t.stop());
 }
