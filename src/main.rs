@@ -31,6 +31,9 @@ enum Command {
         /// No progress bar on stderr.
         #[arg(long)]
         quiet: bool,
+        /// Print the spec's hash (the key the server caches and gathers results by) and exit.
+        #[arg(long)]
+        hash: bool,
     },
     /// Serve the HTTP API and the status page (see api/openapi.yaml).
     Serve(claydem::service::ServeArgs),
@@ -114,13 +117,17 @@ fn read_spec(path: &PathBuf) -> Result<JobSpec, String> {
     JobSpec::parse(&text).map_err(|e| format!("invalid spec: {e}"))
 }
 
-fn run(spec: PathBuf, model: Option<ModelArg>, quiet: bool) -> Result<(), String> {
+fn run(spec: PathBuf, model: Option<ModelArg>, quiet: bool, hash: bool) -> Result<(), String> {
     let mut spec = read_spec(&spec)?;
     if let Some(m) = model {
         spec.model = match m {
             ModelArg::Theory => Model::Theory,
             ModelArg::Dem => Model::Dem,
         };
+    }
+    if hash {
+        println!("{}", spec.canonical_hash());
+        return Ok(());
     }
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
@@ -338,7 +345,12 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
-        Command::Run { spec, model, quiet } => run(spec, model, quiet),
+        Command::Run {
+            spec,
+            model,
+            quiet,
+            hash,
+        } => run(spec, model, quiet, hash),
         Command::Serve(args) => serve(args),
         Command::Predict(args) => predict(args),
         Command::Sweep(args) => sweep(args),

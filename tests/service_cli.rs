@@ -314,3 +314,40 @@ async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
     assert_eq!(done["result"]["model"], "dem");
     assert_eq!(integrity(&db), "ok", "after the restart");
 }
+
+#[test]
+fn run_hash_is_the_canonical_spec_hash_and_ignores_the_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let hash_of = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let out = Command::new(BIN)
+            .args(["run", "--hash"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap().trim().to_string()
+    };
+    let implicit = hash_of(
+        "a.json",
+        r#"{"name": "a", "mixture": {"montmorillonite_fraction": 0.3}}"#,
+    );
+    let explicit = hash_of(
+        "b.json",
+        r#"{"name": "b", "mixture": {"montmorillonite_fraction": 0.3}, "fluid": {"concentration_mol_per_l": 0.001}}"#,
+    );
+    let other = hash_of(
+        "c.json",
+        r#"{"mixture": {"montmorillonite_fraction": 0.4}}"#,
+    );
+    let spec =
+        claydem::dem::JobSpec::parse(r#"{"mixture": {"montmorillonite_fraction": 0.3}}"#).unwrap();
+    assert_eq!(implicit, spec.canonical_hash());
+    assert_eq!(implicit, explicit);
+    assert_ne!(implicit, other);
+}
