@@ -1,4 +1,7 @@
-//! `claydem bench`: DEM throughput against assembly size and thread count, as a markdown table.
+//! `claydem bench`: DEM throughput against assembly size and thread count, as a markdown table;
+//! `claydem bench --speed-error`: see [`speed_error`].
+
+pub mod speed_error;
 
 use std::time::Instant;
 

@@ -41,14 +41,44 @@ enum Command {
     /// fraction → Cc, Cs mean ± std beside the theory.
     Sweep(SweepArgs),
     /// Measure DEM throughput (segment-steps/s) against size and threads; markdown on stdout.
-    Bench {
-        /// Plate counts of the random 50 % mixture to measure.
-        #[arg(long, value_delimiter = ',', default_value = "125,500,2000")]
-        particles: Vec<u32>,
-        /// Steps per measurement.
-        #[arg(long, default_value_t = 200)]
-        steps: u64,
-    },
+    /// With --speed-error: wall time against the error of Cc, Cs and e over a ladder of
+    /// resolutions of the reference scene, written as a markdown report with an SVG plot.
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Plate counts of the random 50 % mixture to measure (throughput).
+    #[arg(long, value_delimiter = ',', default_value = "125,500,2000")]
+    particles: Vec<u32>,
+    /// Steps per measurement (throughput).
+    #[arg(long, default_value_t = 200)]
+    steps: u64,
+    /// Run the speed-against-error ladder (issue #7) instead of the throughput table.
+    #[arg(long)]
+    speed_error: bool,
+    /// Particles of the base rung of the ladder.
+    #[arg(long, default_value_t = 1000, requires = "speed_error")]
+    base_particles: u32,
+    /// Step budget per stage on every rung (default: the spec default).
+    #[arg(long, requires = "speed_error")]
+    max_steps: Option<u64>,
+    /// Loading stages, kPa, comma-separated (default: the spec default).
+    #[arg(long, value_delimiter = ',', requires = "speed_error")]
+    stages: Option<Vec<f64>>,
+    /// Unloading stages, kPa, comma-separated (default: the spec default).
+    #[arg(long, value_delimiter = ',', requires = "speed_error")]
+    unloading: Option<Vec<f64>>,
+    /// Seeds at the base resolution for the spread of Cc and Cs.
+    #[arg(long, default_value_t = 3, requires = "speed_error")]
+    seeds: u64,
+    /// Markdown report; the SVG plot is written beside it with the extension .svg.
+    #[arg(
+        long,
+        default_value = "docs/speed-vs-error.md",
+        requires = "speed_error"
+    )]
+    out: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -335,6 +365,30 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn bench(a: BenchArgs) -> Result<(), String> {
+    if !a.speed_error {
+        return claydem::bench::report(&a.particles, a.steps).map(|t| println!("{t}"));
+    }
+    if a.seeds == 0 {
+        return Err("--seeds must be at least 1".into());
+    }
+    let opts = claydem::bench::speed_error::Options {
+        base_particles: a.base_particles,
+        max_steps: a.max_steps,
+        stages_kpa: a.stages,
+        unloading_kpa: a.unloading,
+        seeds: a.seeds,
+    };
+    let command_line = std::iter::once("claydem".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let md = claydem::bench::speed_error::run(&opts, &command_line, &a.out)?;
+    println!("{md}");
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
@@ -342,9 +396,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => serve(args),
         Command::Predict(args) => predict(args),
         Command::Sweep(args) => sweep(args),
-        Command::Bench { particles, steps } => {
-            claydem::bench::report(&particles, steps).map(|t| println!("{t}"))
-        }
+        Command::Bench(a) => bench(a),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

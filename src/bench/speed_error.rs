@@ -1,0 +1,656 @@
+//! `claydem bench --speed-error` (issue #7): what each resolution knob costs in wall time and what
+//! it buys in accuracy of Cc, Cs and the e–log σ′ curve.
+//!
+//! The reference scene (50 % montmorillonite, random fabric, seed 1) runs on a ladder of rungs,
+//! each changing one knob of the base setting (base particles, tolerance 1e-4, default strips,
+//! time-step factor 0.2, FIRE), plus the theory model. The errors are measured against a dedicated
+//! **reference rung** at the finest settings of the ladder: particles ×4 with tolerance 1e-5, the
+//! other knobs at their defaults. Every DEM run uses one solver thread and the runs are
+//! sequential, so each wall time is that of one run alone.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use crate::dem::spec::{JobSpec, Model, Scheme};
+use crate::dem::{self, JobResult};
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Particles of the base rung (the issue's reference scene has 1000).
+    pub base_particles: u32,
+    /// Overrides `solver.max_steps_per_stage` on every rung.
+    pub max_steps: Option<u64>,
+    /// Loading stages, kPa (default: the spec default).
+    pub stages_kpa: Option<Vec<f64>>,
+    /// Unloading stages, kPa (default: the spec default).
+    pub unloading_kpa: Option<Vec<f64>>,
+    /// Seeds at the base resolution for the spread (seed 1, 2, ...).
+    pub seeds: u64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            base_particles: 1000,
+            max_steps: None,
+            stages_kpa: None,
+            unloading_kpa: None,
+            seeds: 3,
+        }
+    }
+}
+
+/// One rung of the ladder: a label and the spec it runs.
+#[derive(Debug, Clone)]
+pub struct Rung {
+    pub name: String,
+    pub spec: JobSpec,
+}
+
+/// The measured outcome of one rung.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub name: String,
+    pub wall_s: f64,
+    pub segment_steps: u64,
+    pub cc: Option<f64>,
+    pub cs: Option<f64>,
+    /// (target stress kPa, void ratio) per stage.
+    pub curve: Vec<(f64, f64)>,
+    pub converged: usize,
+    pub stages: usize,
+}
+
+impl Outcome {
+    pub fn from_result(name: &str, wall_s: f64, r: &JobResult) -> Self {
+        Self {
+            name: name.to_string(),
+            wall_s,
+            segment_steps: r.segment_steps,
+            cc: r.cc.as_ref().map(|f| f.value),
+            cs: r.cs.as_ref().map(|f| f.value),
+            curve: r
+                .curve
+                .iter()
+                .map(|p| (p.stress_kpa, p.void_ratio))
+                .collect(),
+            converged: r.curve.iter().filter(|p| p.converged).count(),
+            stages: r.curve.len(),
+        }
+    }
+}
+
+/// Errors of one outcome against the reference; `None` where undefined.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Errors {
+    pub cc_rel: Option<f64>,
+    pub cs_rel: Option<f64>,
+    pub max_de: Option<f64>,
+}
+
+/// |x − r| / |r|; `None` when either is missing or not finite, or r = 0.
+pub fn relative_error(x: Option<f64>, r: Option<f64>) -> Option<f64> {
+    let (x, r) = (x?, r?);
+    let e = (x - r).abs() / r.abs();
+    (r != 0.0 && e.is_finite()).then_some(e)
+}
+
+/// max |e − e_ref| over the stages; `None` unless both curves have the same stages.
+pub fn max_void_ratio_error(curve: &[(f64, f64)], reference: &[(f64, f64)]) -> Option<f64> {
+    if curve.is_empty() || curve.len() != reference.len() {
+        return None;
+    }
+    let mut worst: f64 = 0.0;
+    for (a, b) in curve.iter().zip(reference) {
+        if (a.0 - b.0).abs() > 1e-9 * b.0.abs().max(1.0) {
+            return None;
+        }
+        worst = worst.max((a.1 - b.1).abs());
+    }
+    worst.is_finite().then_some(worst)
+}
+
+pub fn errors(o: &Outcome, reference: &Outcome) -> Errors {
+    Errors {
+        cc_rel: relative_error(o.cc, reference.cc),
+        cs_rel: relative_error(o.cs, reference.cs),
+        max_de: max_void_ratio_error(&o.curve, &reference.curve),
+    }
+}
+
+/// Sample mean and standard deviation (n − 1) of the finite values; `None` below two values.
+pub fn mean_std(values: &[Option<f64>]) -> Option<(f64, f64)> {
+    let v: Vec<f64> = values
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.len() < 2 {
+        return None;
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    Some((mean, var.sqrt()))
+}
+
+/// A number for the table, or "–" when missing or not finite.
+pub fn cell(v: Option<f64>, fmt: impl Fn(f64) -> String) -> String {
+    match v {
+        Some(x) if x.is_finite() => fmt(x),
+        _ => "–".to_string(),
+    }
+}
+
+fn sci(x: f64) -> String {
+    format!("{x:.2e}")
+}
+
+fn fixed4(x: f64) -> String {
+    format!("{x:.4}")
+}
+
+/// The base spec of the ladder: the reference scene at `opts`' scale, one solver thread.
+pub fn base_spec(opts: &Options) -> JobSpec {
+    let mut s = JobSpec::default();
+    s.name = "speed-error".into();
+    s.model = Model::Dem;
+    s.mixture.montmorillonite_fraction = 0.5;
+    s.sample.fabric = crate::dem::spec::Fabric::Random;
+    s.sample.particles = opts.base_particles.max(1);
+    s.sample.seed = 1;
+    s.solver.threads = Some(1);
+    if let Some(n) = opts.max_steps {
+        s.solver.max_steps_per_stage = n;
+    }
+    if let Some(st) = &opts.stages_kpa {
+        s.loading.stages_kpa = st.clone();
+    }
+    if let Some(u) = &opts.unloading_kpa {
+        s.loading.unloading_kpa = u.clone();
+    }
+    s
+}
+
+fn scaled(p: u32, f: f64) -> u32 {
+    ((p as f64 * f).round() as u32).max(1)
+}
+
+/// The rungs, the reference rung first and the base rung second. Knobs at their base value are
+/// not repeated (the base rung stands for them).
+pub fn ladder(opts: &Options) -> Vec<Rung> {
+    let base = base_spec(opts);
+    let p = base.sample.particles;
+    let with = |name: String, f: &dyn Fn(&mut JobSpec)| {
+        let mut spec = base.clone();
+        f(&mut spec);
+        Rung { name, spec }
+    };
+    let mut rungs = vec![
+        with(
+            format!(
+                "reference: particles ×4 ({}), tolerance 1e-5",
+                scaled(p, 4.0)
+            ),
+            &|s| {
+                s.sample.particles = scaled(p, 4.0);
+                s.solver.tolerance = 1e-5;
+            },
+        ),
+        with(
+            format!("base: {p} particles, tol 1e-4, default strips, dt 0.2, fire"),
+            &|_| {},
+        ),
+    ];
+    for (label, f) in [("¼", 0.25), ("½", 0.5), ("2", 2.0), ("4", 4.0)] {
+        rungs.push(with(
+            format!("particles ×{label} ({})", scaled(p, f)),
+            &|s| s.sample.particles = scaled(p, f),
+        ));
+    }
+    for tol in [1e-2, 1e-3, 1e-5] {
+        rungs.push(with(format!("tolerance {tol:.0e}"), &|s| {
+            s.solver.tolerance = tol
+        }));
+    }
+    for n in [4, 8] {
+        rungs.push(with(format!("strips per face {n}"), &|s| {
+            s.solver.strips_per_face = Some(n)
+        }));
+    }
+    for dt in [0.1, 0.3] {
+        rungs.push(with(format!("time-step factor {dt}"), &|s| {
+            s.solver.time_step_factor = dt
+        }));
+    }
+    rungs.push(with("scheme cundall".into(), &|s| {
+        s.solver.scheme = Scheme::Cundall
+    }));
+    rungs.push(with("theory model".into(), &|s| s.model = Model::Theory));
+    rungs
+}
+
+/// The extra seeds of the base rung (seed 1 is the base rung itself).
+pub fn seed_specs(opts: &Options) -> Vec<JobSpec> {
+    (2..=opts.seeds.max(1))
+        .map(|seed| {
+            let mut s = base_spec(opts);
+            s.sample.seed = seed;
+            s
+        })
+        .collect()
+}
+
+/// The markdown table of `outcomes` against `reference`.
+pub fn table(outcomes: &[Outcome], reference: &Outcome) -> String {
+    let mut out = String::from(
+        "| # | rung | wall s | segment-steps | converged | Cc | \\|ΔCc\\|/Cc_ref | Cs | \\|ΔCs\\|/\\|Cs_ref\\| | max \\|e − e_ref\\| |\n\
+         |---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for (i, o) in outcomes.iter().enumerate() {
+        let e = errors(o, reference);
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {}/{} | {} | {} | {} | {} | {} |\n",
+            i + 1,
+            o.name,
+            cell(Some(o.wall_s), |x| format!("{x:.2}")),
+            sci(o.segment_steps as f64),
+            o.converged,
+            o.stages,
+            cell(o.cc, fixed4),
+            cell(e.cc_rel, sci),
+            cell(o.cs, fixed4),
+            cell(e.cs_rel, sci),
+            cell(e.max_de, sci),
+        ));
+    }
+    out
+}
+
+/// The seed-spread lines: Cc and Cs mean ± sample std over the base seeds, and the std relative to
+/// the reference (the statistical floor of the relative errors).
+pub fn spread(seeds: &[Outcome], reference: &Outcome) -> String {
+    let mut out = String::new();
+    for (name, vals, r) in [
+        (
+            "Cc",
+            seeds.iter().map(|o| o.cc).collect::<Vec<_>>(),
+            reference.cc,
+        ),
+        ("Cs", seeds.iter().map(|o| o.cs).collect(), reference.cs),
+    ] {
+        let ms = mean_std(&vals);
+        let floor = ms.and_then(|(_, s)| relative_error(r.map(|r| r + s), r));
+        out.push_str(&format!(
+            "* {name} over {} seeds at the base resolution: mean {}, sample std {}; std/\\|{name}_ref\\| = {}\n",
+            seeds.len(),
+            cell(ms.map(|m| m.0), fixed4),
+            cell(ms.map(|m| m.1), fixed4),
+            cell(floor, sci),
+        ));
+    }
+    out
+}
+
+/// The log-log SVG of relative Cc error against wall time, one labelled point per rung; the
+/// seed spread (σ_Cc/|Cc_ref|) as a horizontal line when it is defined.
+pub fn plot(
+    outcomes: &[Outcome],
+    reference: &Outcome,
+    floor: Option<f64>,
+    path: &Path,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    // (wall s, error, label): the label is the rung's table number; rungs with the same Cc share
+    // one label at the first of them ("2,7,8"), since their points coincide in error.
+    let mut pts: Vec<(f64, f64, String)> = Vec::new();
+    let mut key: Vec<String> = Vec::new();
+    let mut first_of: Vec<(f64, usize)> = Vec::new();
+    let mut hidden: Vec<String> = Vec::new();
+    for (i, o) in outcomes.iter().enumerate() {
+        let e = errors(o, reference).cc_rel.unwrap_or(0.0);
+        if !(e > 0.0 && o.wall_s > 0.0 && o.wall_s.is_finite()) {
+            hidden.push(format!("{}: {}", i + 1, o.name));
+            continue;
+        }
+        key.push(format!("{}: {}", i + 1, o.name));
+        let cc = o.cc.unwrap_or(f64::NAN);
+        match first_of.iter().find(|(c, _)| *c == cc) {
+            Some(&(_, j)) => {
+                pts[j].2.push_str(&format!(",{}", i + 1));
+                pts.push((o.wall_s, e, String::new()));
+            }
+            None => {
+                first_of.push((cc, pts.len()));
+                pts.push((o.wall_s, e, (i + 1).to_string()));
+            }
+        }
+    }
+    let span = |v: &mut dyn Iterator<Item = f64>, lo: f64, hi: f64| {
+        let (a, b) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        if a.is_finite() && b.is_finite() {
+            (a / 3.0, b * 3.0)
+        } else {
+            (lo, hi)
+        }
+    };
+    let (x0, x1) = span(&mut pts.iter().map(|p| p.0), 1e-3, 1e3);
+    let (y0, y1) = span(
+        &mut pts.iter().map(|p| p.1).chain(floor.filter(|f| *f > 0.0)),
+        1e-3,
+        1.0,
+    );
+    let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
+    let root = SVGBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (left, right) = root.split_horizontally(680);
+    let mut chart = ChartBuilder::on(&left)
+        .caption(
+            "relative Cc error against wall time (log-log)",
+            ("sans-serif", 20),
+        )
+        .margin(20)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time, s")
+        .y_desc("|Cc − Cc_ref| / Cc_ref")
+        .x_label_formatter(&|x| format!("{x:.0e}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .draw()
+        .map_err(|e| err(&e))?;
+    if let Some(f) = floor.filter(|f| *f > 0.0 && f.is_finite()) {
+        chart
+            .draw_series(LineSeries::new([(x0, f), (x1, f)], BLUE.stroke_width(1)))
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series([Text::new(
+                "seed spread σ(Cc)/Cc_ref",
+                (x0 * 1.2, f * 1.15),
+                ("sans-serif", 13).into_font().color(&BLUE),
+            )])
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .draw_series(pts.iter().map(|(x, y, label)| {
+            EmptyElement::at((*x, *y))
+                + Circle::new((0, 0), 4, RED.filled())
+                + Text::new(label.clone(), (6, -14), ("sans-serif", 13).into_font())
+        }))
+        .map_err(|e| err(&e))?;
+    let mut lines = vec!["rungs (numbers of the table)".to_string()];
+    lines.extend(key);
+    lines.push(String::new());
+    lines.push("not shown (Cc error 0 or undefined):".to_string());
+    lines.extend(hidden);
+    for (i, line) in lines.iter().enumerate() {
+        right
+            .draw(&Text::new(
+                line.clone(),
+                (0, 40 + 18 * i as i32),
+                ("sans-serif", 12).into_font(),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// The notes under the table, from what the outcomes show.
+pub fn notes(opts: &Options, dem: &[&Outcome], reference: &Outcome, seeds: &[Outcome]) -> String {
+    let mut out = String::new();
+    if opts.base_particles < 1000 {
+        out.push_str(&format!(
+            "* Scale: this run uses a base of {} particles, not the issue's 1000, so that the whole \
+             ladder finishes in minutes on this machine. The 1000-particle ladder is left for a \
+             faster solver.\n",
+            opts.base_particles
+        ));
+    }
+    let conv: usize = dem.iter().map(|o| o.converged).sum();
+    let total: usize = dem.iter().map(|o| o.stages).sum();
+    if total > 0 && 2 * conv < total {
+        out.push_str(&format!(
+            "* Most DEM stages did not converge at these step budgets ({conv} of {total} stages \
+             over all DEM rungs): those stages end on the step budget, not on equilibrium, so the \
+             tolerance rungs change nothing where no stage reaches its tolerance, and the errors \
+             here measure budget-limited states, not converged ones.\n"
+        ));
+    } else if total > 0 {
+        out.push_str(&format!(
+            "* {conv} of {total} DEM stages converged over all DEM rungs.\n"
+        ));
+    }
+    let negative = dem.iter().filter(|o| o.cs.is_some_and(|c| c < 0.0)).count();
+    if negative > 0 {
+        out.push_str(&format!(
+            "* Cs < 0 on {negative} of {} DEM runs: there the void ratio still fell during \
+             unloading, i.e. the sample had not swelled (or was still creeping) within the budget.\n",
+            dem.len()
+        ));
+    }
+    let cs_std = mean_std(&seeds.iter().map(|o| o.cs).collect::<Vec<_>>()).map(|m| m.1);
+    if let (Some(s), Some(r)) = (cs_std, reference.cs) {
+        if s > r.abs() {
+            out.push_str(&format!(
+                "* The reference Cs ({r:.4}) is smaller in size than the seed spread of Cs at the \
+                 base resolution (σ = {s:.4}), so the relative Cs errors are dominated by noise.\n"
+            ));
+        }
+    }
+    out
+}
+
+/// Run the ladder, write the markdown report at `out` and its SVG beside it; return the markdown.
+pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, String> {
+    let rungs = ladder(opts);
+    let seeds = seed_specs(opts);
+    for s in rungs.iter().map(|r| &r.spec).chain(&seeds) {
+        s.validate().map_err(|e| format!("spec: {e}"))?;
+    }
+    let total = rungs.len() + seeds.len();
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().map(str::to_string));
+    let cancel = AtomicBool::new(false);
+    let mut done = 0usize;
+    let mut measure = |name: &str, spec: &JobSpec| -> Result<Outcome, String> {
+        let start = Instant::now();
+        let r = dem::run(spec, &mut |_: &dem::Progress| {}, &cancel)
+            .map_err(|e| format!("{name}: {e}"))?;
+        let o = Outcome::from_result(name, start.elapsed().as_secs_f64(), &r);
+        done += 1;
+        eprintln!(
+            "[{done}/{total}] {name}: {:.2} s, {}/{} stages converged, Cc {}, Cs {}",
+            o.wall_s,
+            o.converged,
+            o.stages,
+            cell(o.cc, fixed4),
+            cell(o.cs, fixed4)
+        );
+        Ok(o)
+    };
+    let mut outcomes = Vec::new();
+    for r in &rungs {
+        outcomes.push(measure(&r.name, &r.spec)?);
+    }
+    let mut seed_runs = vec![outcomes[1].clone()];
+    for s in &seeds {
+        seed_runs.push(measure(&format!("base, seed {}", s.sample.seed), s)?);
+    }
+    let reference = outcomes[0].clone();
+    let svg = out.with_extension("svg");
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    let floor = mean_std(&seed_runs.iter().map(|o| o.cc).collect::<Vec<_>>())
+        .and_then(|(_, s)| relative_error(reference.cc.map(|r| r + s), reference.cc));
+    plot(&outcomes, &reference, floor, &svg)?;
+    let base = base_spec(opts);
+    let dem_outcomes: Vec<&Outcome> = rungs
+        .iter()
+        .zip(&outcomes)
+        .filter(|(r, _)| r.spec.model == Model::Dem)
+        .map(|(_, o)| o)
+        .chain(seed_runs.iter().skip(1))
+        .collect();
+    let svg_name = svg
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let md = format!(
+        "# Speed against error (issue #7)\n\n\
+         Generated by:\n\n```\n{command_line}\n```\n\n\
+         Machine: {} logical cores ({} physical), load average {} at the start; runs are \
+         sequential, each DEM run on one solver thread (`solver.threads = 1`); wall time is \
+         measured around each `dem::run` call.\n\n\
+         Scene: model dem, 50 % montmorillonite, random fabric, seed 1, base {} particles, \
+         loading {:?} kPa, unloading {:?} kPa, step budget {} per stage on every rung. \
+         Each rung changes one knob of the base; the **reference** is a dedicated rung at the \
+         finest settings of the ladder (particles ×4, tolerance 1e-5, default strips per face, \
+         time-step factor 0.2, FIRE). Errors are against the reference; \"–\" marks an index that \
+         is missing (or undefined) for that run.\n\n\
+         {}\n{}\n{}\n![]({svg_name})\n",
+        num_cpus::get(),
+        num_cpus::get_physical(),
+        load.as_deref().unwrap_or("unknown"),
+        base.sample.particles,
+        base.loading.stages_kpa,
+        base.loading.unloading_kpa,
+        base.solver.max_steps_per_stage,
+        table(&outcomes, &reference),
+        spread(&seed_runs, &reference),
+        notes(opts, &dem_outcomes, &reference, &seed_runs),
+    );
+    std::fs::write(out, &md).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(name: &str, cc: Option<f64>, cs: Option<f64>, es: &[f64]) -> Outcome {
+        Outcome {
+            name: name.into(),
+            wall_s: 1.5,
+            segment_steps: 1000,
+            cc,
+            cs,
+            curve: es
+                .iter()
+                .enumerate()
+                .map(|(i, &e)| (10.0 * (i + 1) as f64, e))
+                .collect(),
+            converged: 1,
+            stages: es.len(),
+        }
+    }
+
+    #[test]
+    fn a_rung_identical_to_the_reference_has_zero_error() {
+        let r = outcome("ref", Some(0.8), Some(-0.07), &[3.0, 2.5, 2.6]);
+        let e = errors(&r.clone(), &r);
+        assert_eq!(e.cc_rel, Some(0.0));
+        assert_eq!(e.cs_rel, Some(0.0));
+        assert_eq!(e.max_de, Some(0.0));
+    }
+
+    #[test]
+    fn errors_are_relative_and_the_curve_error_is_the_worst_stage() {
+        let r = outcome("ref", Some(0.8), Some(-0.1), &[3.0, 2.5, 2.6]);
+        let o = outcome("o", Some(0.6), Some(-0.15), &[3.1, 2.0, 2.6]);
+        let e = errors(&o, &r);
+        assert!((e.cc_rel.unwrap() - 0.25).abs() < 1e-12);
+        assert!((e.cs_rel.unwrap() - 0.5).abs() < 1e-12);
+        assert!((e.max_de.unwrap() - 0.5).abs() < 1e-12);
+        // Different stages: no curve error.
+        let short = outcome("s", Some(0.8), None, &[3.0, 2.5]);
+        assert_eq!(errors(&short, &r).max_de, None);
+        assert_eq!(relative_error(Some(1.0), Some(0.0)), None);
+        assert_eq!(relative_error(Some(f64::NAN), Some(1.0)), None);
+    }
+
+    #[test]
+    fn missing_indices_render_as_a_dash_and_every_cell_is_finite() {
+        let r = outcome("ref", Some(0.8), None, &[3.0, 2.5]);
+        let o = outcome("no cc", None, Some(f64::INFINITY), &[3.0, 2.4]);
+        let t = table(&[r.clone(), o], &r);
+        let row = t.lines().find(|l| l.starts_with("| 2 | no cc")).unwrap();
+        let cells: Vec<&str> = row.split(" | ").collect();
+        // Cc, its error, Cs and its error are all "–".
+        assert_eq!(&cells[5..9], ["–", "–", "–", "–"]);
+        assert!(row.contains("1.00e-1"), "{row}");
+        assert!(!t.contains("NaN") && !t.contains("inf"), "{t}");
+        assert_eq!(cell(None, fixed4), "–");
+        assert_eq!(cell(Some(f64::NAN), fixed4), "–");
+        assert_eq!(t.lines().count(), 4);
+    }
+
+    #[test]
+    fn spread_is_the_sample_standard_deviation() {
+        let (m, s) = mean_std(&[Some(1.0), Some(2.0), Some(3.0), None]).unwrap();
+        assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
+        assert_eq!(mean_std(&[Some(1.0), None]), None);
+        let r = outcome("ref", Some(2.0), None, &[1.0]);
+        let seeds = [
+            outcome("a", Some(1.0), None, &[1.0]),
+            outcome("b", Some(3.0), None, &[1.0]),
+        ];
+        let text = spread(&seeds, &r);
+        assert!(text.contains("std 1.4142"), "{text}");
+        assert!(
+            text.contains("Cs over 2 seeds at the base resolution: mean –"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn the_ladder_has_every_family_and_a_finest_reference() {
+        let opts = Options {
+            base_particles: 40,
+            max_steps: Some(100),
+            ..Options::default()
+        };
+        let rungs = ladder(&opts);
+        assert_eq!(rungs.len(), 15);
+        let reference = &rungs[0].spec;
+        assert_eq!(reference.sample.particles, 160);
+        assert_eq!(reference.solver.tolerance, 1e-5);
+        assert!(rungs
+            .iter()
+            .all(|r| r.spec.solver.max_steps_per_stage == 100
+                && r.spec.solver.threads == Some(1)
+                && r.spec.validate().is_ok()));
+        assert_eq!(rungs[2].spec.sample.particles, 10);
+        assert_eq!(rungs.last().unwrap().spec.model, Model::Theory);
+        assert_eq!(seed_specs(&opts).len(), 2);
+    }
+
+    #[test]
+    fn the_plot_is_an_svg_and_tolerates_no_points() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = outcome("ref", Some(0.8), None, &[1.0]);
+        let o = outcome("o", Some(0.7), None, &[1.0]);
+        let p = dir.path().join("a.svg");
+        plot(&[r.clone(), o], &r, Some(0.05), &p).unwrap();
+        assert!(std::fs::read_to_string(&p).unwrap().contains("<svg"));
+        let q = dir.path().join("b.svg");
+        plot(
+            std::slice::from_ref(&r),
+            &outcome("none", None, None, &[]),
+            None,
+            &q,
+        )
+        .unwrap();
+        assert!(std::fs::read_to_string(&q).unwrap().contains("<svg"));
+    }
+}
