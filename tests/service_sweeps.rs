@@ -203,3 +203,43 @@ async fn bad_sweeps_get_422_naming_the_field() {
         assert_eq!(t.get(path, &[nobody]).await.status, 404, "{path}");
     }
 }
+
+/// The same check on the real DEM: a sweep over 3 fractions × 2 seeds of small random samples
+/// (20 plates, 1500 steps a stage) completes, its Cc column rises with the fraction (kaolinite
+/// is mechanically stiff, montmorillonite swells), and the CSV matches the JSON.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_real_dem_sweep_has_cc_rising_with_the_fraction() {
+    let t = TestServer::start(|_| {}).await;
+    let base = json!({"model": "dem", "sample": {"particles": 20}, "solver": {"max_steps_per_stage": 1500}});
+    let body = json!({"base": base, "montmorillonite_fractions": [0.0, 0.5, 1.0], "seeds": 2});
+    let r = t.post("/api/sweeps", &[], &body).await;
+    assert_eq!(r.status, 201, "{}", r.text);
+    let id = r.json["id"].as_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(600);
+    let sweep = loop {
+        let s = t.get("/api/sweeps/{id}", &[&id]).await.json;
+        if s["status"] == "finished" {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "sweep not finished: {s}");
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    };
+    assert_eq!(sweep["runs"]["succeeded"], 6, "{sweep}");
+    let table = sweep["table"].as_array().unwrap();
+    let cc: Vec<f64> = table
+        .iter()
+        .map(|row| {
+            row["cc"]["mean"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("no Cc: {row}"))
+        })
+        .collect();
+    assert!(cc[0] < cc[1] && cc[1] < cc[2], "Cc by fraction: {cc:?}");
+    let csv = t.get("/api/sweeps/{id}/table.csv", &[&id]).await;
+    let header: Vec<&str> = csv.text.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "cc_mean").unwrap();
+    for (line, want) in csv.text.lines().skip(1).zip(&cc) {
+        let got: f64 = line.split(',').nth(col).unwrap().parse().unwrap();
+        assert!((got - want).abs() <= 1e-9 * want.abs(), "{line} vs {want}");
+    }
+}
