@@ -208,11 +208,53 @@ fn hard_cases_stay_finite() {
     s.minerals.montmorillonite.hamaker_j = Some(5e-19);
     s.minerals.kaolinite.hamaker_j = Some(5e-19);
     cases.push(("vdW stronger than DDL", s));
+    // And those of issue 7.
+    let mut s = base();
+    s.fluid.concentration_mol_per_l = 1e-7;
+    cases.push(("1e-7 M", s));
+    let mut s = base();
+    s.fluid.relative_permittivity = 10.0;
+    cases.push(("εr 10", s));
+    let mut s = base();
+    s.fluid.temperature_k = 373.0;
+    cases.push(("373 K", s));
+    let mut s = base();
+    s.fluid.valence = 3;
+    cases.push(("valence 3", s));
+    let mut s = base();
+    s.loading.stages_kpa = vec![100.0];
+    s.loading.unloading_kpa = vec![];
+    cases.push(("one stage", s));
+    let mut s = base();
+    s.loading.stages_kpa = (0..30).map(|k| 10.0 * 1.19f64.powi(k)).collect();
+    s.loading.unloading_kpa = (1..=10).map(|k| 10.0 * 1.19f64.powi(29 - 2 * k)).collect();
+    s.solver.max_steps_per_stage = 300;
+    cases.push(("40 stages", s));
+    let mut s = base();
+    s.loading.unloading_kpa = vec![50.0, 1.0];
+    cases.push(("unloading to 1 kPa", s));
+    let mut s = base();
+    s.mixture.montmorillonite_fraction = 1e-4;
+    cases.push(("fraction 1e-4", s));
+    let mut s = base();
+    s.minerals.montmorillonite.length_nm = Some(50.0);
+    s.minerals.kaolinite.length_nm = Some(50.0);
+    cases.push(("50 nm plates", s));
+    let mut s = base();
+    s.minerals.montmorillonite.length_nm = Some(5000.0);
+    s.minerals.kaolinite.length_nm = Some(5000.0);
+    s.sample.particles = 4;
+    s.solver.max_steps_per_stage = 300;
+    cases.push(("5000 nm plates", s));
+    let mut s = base();
+    s.minerals.montmorillonite.segments = Some(8);
+    cases.push(("8 segments of a 200 nm plate", s));
     for (name, spec) in cases {
         spec.validate().expect("valid hard case");
         let r = run(&spec);
         assert_finite(&r, name);
-        assert_eq!(r.curve.len(), 3, "{name}");
+        let stages = spec.loading.stages_kpa.len() + spec.loading.unloading_kpa.len();
+        assert_eq!(r.curve.len(), stages, "{name}");
         for p in &r.curve {
             assert!(p.steps <= spec.solver.max_steps_per_stage, "{name}");
             assert!(
