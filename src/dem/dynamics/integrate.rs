@@ -41,8 +41,9 @@ pub struct Integrator {
     ktop: f64,
 }
 
-/// Fraction of a body's smallest surface gap it may move in one step.
-const GAP_CAP: f64 = 0.2;
+/// Fraction of a body's smallest surface gap it may move in one step: one half, the most at which
+/// two bodies moving towards each other still cannot pass through each other in one step.
+const GAP_CAP: f64 = 0.5;
 /// Smallest per-step displacement cap, as a fraction of the body's thickness.
 const MIN_CAP: f64 = 0.1;
 
