@@ -143,10 +143,18 @@ pub struct Outcome {
 }
 
 /// Handle to the database; cheap to clone.
+///
+/// One connection writes; reads of single jobs and sweeps (what clients poll) go through a few
+/// read-only connections of their own, which WAL lets run beside the writer, so polling does
+/// not queue behind the workers' progress writes.
 #[derive(Clone)]
 pub struct Store {
     conn: Arc<Mutex<Connection>>,
+    readers: Arc<Vec<Mutex<Connection>>>,
 }
+
+/// Read-only connections beside the writer.
+const READERS: usize = 4;
 
 impl Store {
     /// Open (or create) the database file and bring its schema up to date.
@@ -157,9 +165,31 @@ impl Store {
         conn.busy_timeout(std::time::Duration::from_secs(5))?;
         conn.execute_batch(SCHEMA)?;
         conn.pragma_update(None, "user_version", SCHEMA_VERSION)?;
+        let readers = (0..READERS)
+            .map(|_| {
+                let r = Connection::open_with_flags(
+                    path,
+                    rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY
+                        | rusqlite::OpenFlags::SQLITE_OPEN_NO_MUTEX,
+                )?;
+                r.busy_timeout(std::time::Duration::from_secs(5))?;
+                Ok(Mutex::new(r))
+            })
+            .collect::<StoreResult<Vec<_>>>()?;
         Ok(Store {
             conn: Arc::new(Mutex::new(conn)),
+            readers: Arc::new(readers),
         })
+    }
+
+    /// A free read-only connection, else the first one to come free.
+    fn reader(&self) -> MutexGuard<'_, Connection> {
+        for r in self.readers.iter() {
+            if let Ok(g) = r.try_lock() {
+                return g;
+            }
+        }
+        self.readers[0].lock().unwrap_or_else(|e| e.into_inner())
     }
 
     fn lock(&self) -> MutexGuard<'_, Connection> {
@@ -238,7 +268,7 @@ impl Store {
         limit: u32,
         offset: u64,
     ) -> StoreResult<(Vec<JobRecord>, u64)> {
-        let conn = self.lock();
+        let conn = self.reader();
         let filter = status.map(|s| s.as_str().to_string());
         let total: i64 = conn.query_row(
             "SELECT COUNT(*) FROM jobs WHERE ?1 IS NULL OR status = ?1",
@@ -488,7 +518,7 @@ impl Store {
 
     /// The jobs of a sweep, by fraction then seed.
     pub fn sweep_members(&self, id: &str) -> StoreResult<Vec<Member>> {
-        let conn = self.lock();
+        let conn = self.reader();
         let mut stmt = conn.prepare_cached(
             "SELECT m.job_id, m.fraction, m.seed, j.status, j.progress, j.event_seq, j.cc, j.cs \
              FROM sweep_jobs m LEFT JOIN jobs j ON j.id = m.job_id \
