@@ -172,83 +172,69 @@ fn hard_cases_stay_finite() {
         s.solver.max_steps_per_stage = 1500;
         s
     };
-    let mut cases: Vec<(&str, JobSpec)> = Vec::new();
-    let mut s = base();
-    s.fluid.concentration_mol_per_l = 1e-6;
-    cases.push(("1e-6 M", s));
-    let mut s = base();
-    s.fluid.concentration_mol_per_l = 1.0;
-    cases.push(("1 M", s));
-    let mut s = base();
-    s.mixture.montmorillonite_fraction = 0.0;
-    cases.push(("fraction 0", s));
-    let mut s = base();
-    s.mixture.montmorillonite_fraction = 1.0;
-    cases.push(("fraction 1", s));
-    let mut s = base();
-    s.sample.particles = 1;
-    cases.push(("single plate", s));
-    let mut s = base();
-    s.loading.stages_kpa = vec![20.0, 1e5];
-    cases.push(("1e5 kPa", s));
-    let mut s = base();
-    s.sample.initial_void_ratio = Some(0.6);
-    cases.push(("dense start", s));
-    let mut s = base();
-    s.minerals.montmorillonite.youngs_modulus_gpa = Some(1e4);
-    cases.push(("very stiff bending", s));
-    let mut s = base();
-    s.minerals.montmorillonite.youngs_modulus_gpa = Some(0.01);
-    cases.push(("very soft bending", s));
-    let mut s = base();
-    s.minerals.montmorillonite.layers_per_particle = Some(8);
-    cases.push(("tactoids of 8", s));
-    let mut s = base();
-    s.fluid.concentration_mol_per_l = 1.0;
-    s.minerals.montmorillonite.hamaker_j = Some(5e-19);
-    s.minerals.kaolinite.hamaker_j = Some(5e-19);
-    cases.push(("vdW stronger than DDL", s));
-    // And those of issue 7.
-    let mut s = base();
-    s.fluid.concentration_mol_per_l = 1e-7;
-    cases.push(("1e-7 M", s));
-    let mut s = base();
-    s.fluid.relative_permittivity = 10.0;
-    cases.push(("εr 10", s));
-    let mut s = base();
-    s.fluid.temperature_k = 373.0;
-    cases.push(("373 K", s));
-    let mut s = base();
-    s.fluid.valence = 3;
-    cases.push(("valence 3", s));
-    let mut s = base();
-    s.loading.stages_kpa = vec![100.0];
-    s.loading.unloading_kpa = vec![];
-    cases.push(("one stage", s));
-    let mut s = base();
-    s.loading.stages_kpa = (0..30).map(|k| 10.0 * 1.19f64.powi(k)).collect();
-    s.loading.unloading_kpa = (1..=10).map(|k| 10.0 * 1.19f64.powi(29 - 2 * k)).collect();
-    s.solver.max_steps_per_stage = 300;
-    cases.push(("40 stages", s));
-    let mut s = base();
-    s.loading.unloading_kpa = vec![50.0, 1.0];
-    cases.push(("unloading to 1 kPa", s));
-    let mut s = base();
-    s.mixture.montmorillonite_fraction = 1e-4;
-    cases.push(("fraction 1e-4", s));
-    let mut s = base();
-    s.minerals.montmorillonite.length_nm = Some(50.0);
-    s.minerals.kaolinite.length_nm = Some(50.0);
-    cases.push(("50 nm plates", s));
-    let mut s = base();
-    s.minerals.montmorillonite.length_nm = Some(5000.0);
-    s.minerals.kaolinite.length_nm = Some(5000.0);
-    s.sample.particles = 4;
-    s.solver.max_steps_per_stage = 300;
-    cases.push(("5000 nm plates", s));
-    let mut s = base();
-    s.minerals.montmorillonite.segments = Some(8);
-    cases.push(("8 segments of a 200 nm plate", s));
+    // Each case: a name and what it changes in the base spec.
+    type Tweak = fn(&mut JobSpec);
+    let tweaks: &[(&str, Tweak)] = &[
+        ("1e-6 M", |s| s.fluid.concentration_mol_per_l = 1e-6),
+        ("1 M", |s| s.fluid.concentration_mol_per_l = 1.0),
+        ("fraction 0", |s| s.mixture.montmorillonite_fraction = 0.0),
+        ("fraction 1", |s| s.mixture.montmorillonite_fraction = 1.0),
+        ("single plate", |s| s.sample.particles = 1),
+        ("1e5 kPa", |s| s.loading.stages_kpa = vec![20.0, 1e5]),
+        ("dense start", |s| s.sample.initial_void_ratio = Some(0.6)),
+        ("very stiff bending", |s| {
+            s.minerals.montmorillonite.youngs_modulus_gpa = Some(1e4)
+        }),
+        ("very soft bending", |s| {
+            s.minerals.montmorillonite.youngs_modulus_gpa = Some(0.01)
+        }),
+        ("tactoids of 8", |s| {
+            s.minerals.montmorillonite.layers_per_particle = Some(8)
+        }),
+        ("vdW stronger than DDL", |s| {
+            s.fluid.concentration_mol_per_l = 1.0;
+            s.minerals.montmorillonite.hamaker_j = Some(5e-19);
+            s.minerals.kaolinite.hamaker_j = Some(5e-19);
+        }),
+        // And those of issue 7.
+        ("1e-7 M", |s| s.fluid.concentration_mol_per_l = 1e-7),
+        ("εr 10", |s| s.fluid.relative_permittivity = 10.0),
+        ("373 K", |s| s.fluid.temperature_k = 373.0),
+        ("valence 3", |s| s.fluid.valence = 3),
+        ("one stage", |s| {
+            s.loading.stages_kpa = vec![100.0];
+            s.loading.unloading_kpa = vec![];
+        }),
+        ("40 stages", |s| {
+            s.loading.stages_kpa = (0..30).map(|k| 10.0 * 1.19f64.powi(k)).collect();
+            s.loading.unloading_kpa = (1..=10).map(|k| 10.0 * 1.19f64.powi(29 - 2 * k)).collect();
+            s.solver.max_steps_per_stage = 300;
+        }),
+        ("unloading to 1 kPa", |s| {
+            s.loading.unloading_kpa = vec![50.0, 1.0]
+        }),
+        ("fraction 1e-4", |s| {
+            s.mixture.montmorillonite_fraction = 1e-4
+        }),
+        ("50 nm plates", |s| {
+            s.minerals.montmorillonite.length_nm = Some(50.0);
+            s.minerals.kaolinite.length_nm = Some(50.0);
+        }),
+        ("5000 nm plates", |s| {
+            s.minerals.montmorillonite.length_nm = Some(5000.0);
+            s.minerals.kaolinite.length_nm = Some(5000.0);
+            s.sample.particles = 4;
+            s.solver.max_steps_per_stage = 300;
+        }),
+        ("8 segments of a 200 nm plate", |s| {
+            s.minerals.montmorillonite.segments = Some(8)
+        }),
+    ];
+    let cases = tweaks.iter().map(|(name, tweak)| {
+        let mut s = base();
+        tweak(&mut s);
+        (*name, s)
+    });
     for (name, spec) in cases {
         spec.validate().expect("valid hard case");
         let r = run(&spec);

@@ -8,6 +8,15 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_claydem");
 
+/// Assert that a command succeeded, showing its stderr when it did not.
+fn succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// Start `claydem serve` and wait for the address it listens on.
 fn spawn(args: &[&str], envs: &[(&str, &str)]) -> (std::process::Child, String) {
     let mut cmd = Command::new(BIN);
@@ -118,11 +127,7 @@ fn predict_without_a_server_answers_with_the_theory() {
         .env_remove("CLAYDEM_SERVER")
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(p["source"], "theory");
     assert_eq!(p["cc"], p["theory"]["cc"]);
@@ -161,11 +166,7 @@ async fn predict_asks_the_server_when_given_one() {
         .args(["-TERM", &child.id().to_string()])
         .status();
     let _ = child.wait();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(p["source"], "theory");
     assert_eq!(p["montmorillonite_fraction"], 0.4);
@@ -189,11 +190,7 @@ fn sweep_prints_the_table_as_csv() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4, "{text}");
@@ -326,11 +323,7 @@ fn run_hash_is_the_canonical_spec_hash_and_ignores_the_name() {
             .arg(&path)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        succeeded(&out);
         String::from_utf8(out.stdout).unwrap().trim().to_string()
     };
     let implicit = hash_of(
