@@ -80,29 +80,41 @@ impl Interactions {
         let cand = self.grid.candidates(&segs, 0.5 * reach, cell_size, width);
         let old_pairs = std::mem::take(&mut self.pairs);
         let old_t = std::mem::take(&mut self.tangential);
-        let mut pairs = Vec::with_capacity(cand.len());
-        for &(i, j) in cand {
-            let (iu, ju) = (i as usize, j as usize);
-            if bodies.plate[iu] == bodies.plate[ju] {
-                continue;
-            }
-            let images: &[i32] = if cell.periodic { &[-1, 0, 1] } else { &[0] };
-            let k0 = if cell.periodic {
-                ((bodies.pos[iu].x - bodies.pos[ju].x) / cell.width).round() as i32
-            } else {
-                0
-            };
-            for &dk in images {
-                let k = k0 + dk;
-                let mut sj = segs[ju];
-                sj.center = cell.image(bodies.pos[ju], k);
-                let (pa, pb, _, _) = closest_points(&segs[iu], &sj);
-                let gap = (pb - pa).norm() - 0.5 * (segs[iu].thick + sj.thick);
-                if gap <= reach {
-                    pairs.push((i, j, k));
-                }
-            }
-        }
+        let images: &[i32] = if cell.periodic { &[-1, 0, 1] } else { &[0] };
+        // Candidates are checked in parallel; `collect` keeps their order, so the list (and
+        // every sum over it) does not depend on the thread count.
+        let pairs: Vec<(u32, u32, i32)> = cand
+            .par_iter()
+            .flat_map_iter(|&(i, j)| {
+                let (iu, ju) = (i as usize, j as usize);
+                let same_plate = bodies.plate[iu] == bodies.plate[ju];
+                let k0 = if cell.periodic {
+                    ((bodies.pos[iu].x - bodies.pos[ju].x) / cell.width).round() as i32
+                } else {
+                    0
+                };
+                let segs = &segs;
+                images
+                    .iter()
+                    .filter(move |_| !same_plate)
+                    .filter_map(move |&dk| {
+                        let k = k0 + dk;
+                        let mut sj = segs[ju];
+                        sj.center = cell.image(bodies.pos[ju], k);
+                        let si = &segs[iu];
+                        let half_t = 0.5 * (si.thick + sj.thick);
+                        // An image farther in x than both half lengths and the reach cannot
+                        // meet i (its closest points are at least that far apart).
+                        if (sj.center.x - si.center.x).abs()
+                            > si.half_len + sj.half_len + reach + half_t
+                        {
+                            return None;
+                        }
+                        let (pa, pb, _, _) = closest_points(si, &sj);
+                        ((pb - pa).norm() - half_t <= reach).then_some((i, j, k))
+                    })
+            })
+            .collect();
         self.tangential = pairs
             .iter()
             .map(|p| old_pairs.binary_search(p).map(|k| old_t[k]).unwrap_or(0.0))
