@@ -56,16 +56,7 @@ async fn serve_answers_and_stops_gracefully_on_sigterm() {
     let health = get_json(&client, &format!("{url}/healthz")).await;
     assert_eq!(health["status"], "ok");
     assert_eq!(health["workers"], 1);
-    let job: serde_json::Value = client
-        .post(format!("{url}/api/jobs"))
-        .json(&serde_json::json!({"model": "theory"}))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let id = job["id"].as_str().unwrap();
+    let id = &submit(&client, &url, &serde_json::json!({"model": "theory"})).await;
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let j = job_json(&client, &url, id).await;
