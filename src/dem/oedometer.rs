@@ -102,6 +102,7 @@ impl Scene {
             spec.solver.time_step_factor,
             0.25 * ff.skin,
             k_n * 1e-9,
+            t_min,
         );
         let solid_area = bodies.solid_area();
         Ok((

@@ -222,8 +222,6 @@ pub struct Forces {
     pub min_gap: Vec<f64>,
     /// Smallest gap between the top platen and any plate end, m (for the platen's step cap).
     pub top_gap: f64,
-    /// Thinnest body, m.
-    pub thinnest: f64,
     /// Strip-ray evaluations and pair checks of this evaluation.
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
@@ -281,7 +279,6 @@ impl Forces {
         self.bottom_force = 0.0;
         self.max_overlap_ratio = 0.0;
         self.top_gap = f64::INFINITY;
-        self.thinnest = bodies.thick.iter().cloned().fold(f64::INFINITY, f64::min);
         let mut evals = 0u64;
         for o in &self.outs {
             self.force.push(o.f);

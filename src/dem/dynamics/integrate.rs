@@ -26,6 +26,8 @@ pub struct Integrator {
     /// slows down before it meets a stiff contact, while a plate far from everything moves
     /// freely.
     pub cap: f64,
+    /// Smallest per-step move of the platen, m: [`MIN_CAP`] of the thinnest plate.
+    pub platen_min_cap: f64,
     /// Stiffness floor for bodies with no interaction, N/m².
     pub stiff_floor: f64,
     /// Apply damping at all (off for the energy-conservation check).
@@ -57,12 +59,21 @@ const FIRE_DT_MAX: f64 = 2.0;
 const FIRE_DT_MIN: f64 = 0.02;
 
 impl Integrator {
-    pub fn new(scheme: Scheme, alpha: f64, factor: f64, cap: f64, stiff_floor: f64) -> Self {
+    /// `t_min` is the thinnest plate, m.
+    pub fn new(
+        scheme: Scheme,
+        alpha: f64,
+        factor: f64,
+        cap: f64,
+        stiff_floor: f64,
+        t_min: f64,
+    ) -> Self {
         Integrator {
             scheme,
             alpha,
             factor,
             cap,
+            platen_min_cap: MIN_CAP * t_min,
             stiff_floor,
             damped: true,
             fire_dt: 1.0,
@@ -216,7 +227,7 @@ impl Integrator {
             let mut v = cell.top_vel + self.damp(f, cell.top_vel) / m * dt;
             let cap = self
                 .cap
-                .min((GAP_CAP * forces.top_gap).max(MIN_CAP * forces.thinnest));
+                .min((GAP_CAP * forces.top_gap).max(self.platen_min_cap));
             v = v.clamp(-cap / dt, cap / dt);
             cell.top_vel = v;
             cell.top += v * dt;
