@@ -34,6 +34,8 @@ fn two_plates(angle_b: f64, offset: V2) -> (Bodies, Cell, PairTables, ForceField
     let ff = ForceField {
         k_n: 1e10,
         k_s: 5e9,
+        t_ref: 1e-9,
+        overlap_ratio: 0.02,
         mu: 0.3,
         h_cut: tables.max_cutoff(),
         skin: 2e-9,
@@ -62,6 +64,37 @@ fn parallel_plates_force_is_pressure_times_length() {
         );
         assert!(f.force[1].x.abs() < 1e-12 * want.abs());
         assert!((f.force[0].y + got).abs() <= 1e-12 * want.abs());
+    }
+}
+
+/// A platen is a mirror plane of the double layer and nothing else: a plate lying face-on at
+/// gap λ from the bottom platen feels the closed-form double-layer pressure at 2λ over its
+/// length, with van der Waals on (the platen is not clay and does not glue plates to itself).
+#[test]
+fn a_platen_repels_by_the_double_layer_alone() {
+    let spec = JobSpec::default();
+    assert!(spec.van_der_waals);
+    let mat = Materials::from_spec(&spec);
+    let tables = PairTables::build(&mat, &[(M, M)], 1.0);
+    let t = mat.mineral(M).particle_thickness();
+    let law = mat.law(M, M);
+    let (_, cell, _, ff) = two_plates(0.0, V2::new(0.0, 10e-9));
+    for lam_nm in [0.2, 1.0, 5.0] {
+        let lam = lam_nm * 1e-9;
+        let mut b = Bodies::default();
+        b.push(V2::new(2e-6, lam + 0.5 * t), 0.0, 100e-9, t, M, 0, 80);
+        let mut inter = Interactions::default();
+        inter.update(&b, &cell, &ff);
+        let mut f = Forces::default();
+        f.compute(&b, &[], &cell, &tables, &ff, &mut inter);
+        let want = law.ddl.pressure(2.0 * lam) * 200e-9;
+        let got = f.force[0].y;
+        assert!(want > 0.0);
+        assert!(
+            ((got - want) / want).abs() < 1e-4,
+            "λ = {lam_nm} nm: {got} vs {want}"
+        );
+        assert!(f.torque[0].abs() < 1e-12 * want * 100e-9);
     }
 }
 
@@ -128,6 +161,36 @@ fn parallel_stack_reproduces_theory() {
             }
         }
     }
+}
+
+/// Check 5 for fraction 0: a random kaolinite fabric (30 plates, seed 1, every other field at
+/// its default) reaches the equilibrium criteria of physics.md §6 at every one of the 13
+/// default stages within the default budget; e falls on every loading stage and rises on every
+/// unloading stage. (Seeds 3 and 4 still miss one or two unloading stages; montmorillonite
+/// fabrics do not converge yet; see the README.)
+#[test]
+fn a_random_kaolinite_fabric_converges_at_every_stage() {
+    let mut s = JobSpec::default();
+    s.model = Model::Dem;
+    s.mixture.montmorillonite_fraction = 0.0;
+    s.sample.particles = 30;
+    s.sample.seed = 1;
+    let r = run(&s);
+    assert_eq!(r.curve.len(), 13);
+    for p in &r.curve {
+        assert!(p.converged, "{p:?}");
+        assert!(p.max_overlap_ratio < 0.1, "{p:?}");
+    }
+    for w in r.curve.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if b.stress_kpa > a.stress_kpa {
+            assert!(b.void_ratio < a.void_ratio, "loading {a:?} -> {b:?}");
+        } else {
+            assert!(b.void_ratio > a.void_ratio, "unloading {a:?} -> {b:?}");
+        }
+    }
+    let (cc, cs) = (r.cc.expect("Cc"), r.cs.expect("Cs"));
+    assert!(cc.value > 0.0 && cs.value > 0.0, "{cc:?} {cs:?}");
 }
 
 fn small_random(seed: u64) -> JobSpec {

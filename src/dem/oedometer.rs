@@ -42,6 +42,9 @@ pub struct Scene {
     t_min: f64,
     /// Largest allowed contact overlap / thickness.
     overlap_ratio: f64,
+    /// Factor (≥ 1) on the contact stiffness of [`Scene::set_stage`], raised whenever a contact
+    /// overlaps more than `overlap_ratio` (see [`Scene::stiffen_contacts`]).
+    contact_boost: f64,
 }
 
 impl Scene {
@@ -91,6 +94,8 @@ impl Scene {
         let ff = ForceField {
             k_n,
             k_s: 0.5 * k_n,
+            t_ref: t_min,
+            overlap_ratio: spec.solver.max_overlap_ratio,
             mu: spec.solver.friction_coefficient,
             h_cut,
             skin: (0.2 * h_cut).max(2e-9),
@@ -119,6 +124,7 @@ impl Scene {
                 l_max,
                 t_min,
                 overlap_ratio: spec.solver.max_overlap_ratio,
+                contact_boost: 1.0,
             },
             counts,
         ))
@@ -131,10 +137,25 @@ impl Scene {
     /// stiffer than the stage needs, so the masses (density scaling) and the number of steps
     /// to equilibrium stay low at low stress.
     pub fn set_stage(&mut self, stress: f64) {
-        self.ff.k_n = stress * self.l_max / (self.overlap_ratio * self.t_min);
+        self.ff.k_n = self.contact_boost * stress * self.l_max / (self.overlap_ratio * self.t_min);
         self.ff.k_s = 0.5 * self.ff.k_n;
         for b in &mut self.bonds {
             b.k_axial = (stress * b.plate_len / (JOINT_TOL * b.seg_len)).min(b.k_layer);
+        }
+    }
+
+    /// Stiffen every contact when the deepest overlap `seen` (/ thinner thickness) exceeds the
+    /// admissible one: the stress over a whole plate, from which [`Scene::set_stage`] sizes
+    /// k_n, underestimates the force in a chain of plates carrying the load of its neighbours
+    /// (or in faces held by van der Waals), and physics.md §6 bounds the overlap at the largest
+    /// contact force that actually occurs. Raised by at most 2× at a time; never lowered, so a
+    /// stiffness that was needed once stays for the rest of the run.
+    pub fn stiffen_contacts(&mut self, seen: f64) {
+        if seen > self.overlap_ratio {
+            let f = (seen / self.overlap_ratio).min(2.0);
+            self.contact_boost *= f;
+            self.ff.k_n *= f;
+            self.ff.k_s *= f;
         }
     }
 
@@ -243,6 +264,7 @@ pub fn run(
                 return Err(RunError::Cancelled);
             }
             if steps.is_multiple_of(CHECK_EVERY) {
+                scene.stiffen_contacts(scene.forces.max_overlap_ratio);
                 ratio = scene.unbalanced_ratio(stress);
                 stress_err = (scene.forces.top_force / scene.cell.width - stress).abs() / stress;
                 let e = scene.void_ratio();

@@ -71,30 +71,70 @@ impl Materials {
 #[derive(Debug, Clone)]
 pub struct PairTables {
     index: [[Option<usize>; 2]; 2],
+    /// Table of a plate of each mineral against a platen or wall.
+    walls: [Option<usize>; 2],
     tables: Vec<PressureTable>,
 }
 
 impl PairTables {
-    /// Build one table per pair in `pairs` (unordered; duplicates ignored), in parallel.
-    /// `tol` is the pressure (Pa) below which the interaction is cut off.
+    /// Build one table per pair in `pairs` (unordered; duplicates ignored), in parallel, and
+    /// one wall table per mineral of the pairs. `tol` is the pressure (Pa) below which the
+    /// interaction is cut off.
+    ///
+    /// A platen acts on a plate as a mirror plane of the double layer: the plate meets its own
+    /// image at twice its gap. The image carries no van der Waals attraction: a platen is not
+    /// clay and the spec gives it no Hamaker constant, and a mirrored attraction would glue
+    /// every face-on plate to the platens in the primary minimum. Without van der Waals the
+    /// wall table is the plate's own pair table.
     pub fn build(materials: &Materials, pairs: &[(MineralKind, MineralKind)], tol: f64) -> Self {
         let mut unique: Vec<(MineralKind, MineralKind)> = Vec::new();
+        let mut kinds: Vec<MineralKind> = Vec::new();
         for &(a, b) in pairs {
             let key = if a <= b { (a, b) } else { (b, a) };
             if !unique.contains(&key) {
                 unique.push(key);
             }
+            for k in [a, b] {
+                if !kinds.contains(&k) {
+                    kinds.push(k);
+                }
+            }
         }
-        let tables: Vec<PressureTable> = unique
+        let mut laws: Vec<PairLaw> = unique.iter().map(|&(a, b)| materials.law(a, b)).collect();
+        let mut walls = [None; 2];
+        for &k in &kinds {
+            let own = unique.iter().position(|&p| p == (k, k));
+            walls[k as usize] = match (materials.van_der_waals, own) {
+                (false, Some(i)) => Some(i),
+                _ => {
+                    laws.push(PairLaw {
+                        vdw: None,
+                        ..materials.law(k, k)
+                    });
+                    Some(laws.len() - 1)
+                }
+            };
+        }
+        let tables: Vec<PressureTable> = laws
             .par_iter()
-            .map(|&(a, b)| PressureTable::build(&materials.law(a, b), H_MIN, H_CUT_MAX, tol))
+            .map(|law| PressureTable::build(law, H_MIN, H_CUT_MAX, tol))
             .collect();
         let mut index = [[None; 2]; 2];
         for (i, &(a, b)) in unique.iter().enumerate() {
             index[a as usize][b as usize] = Some(i);
             index[b as usize][a as usize] = Some(i);
         }
-        PairTables { index, tables }
+        PairTables {
+            index,
+            walls,
+            tables,
+        }
+    }
+
+    /// The table of a plate of mineral `k` against a platen or wall.
+    #[inline]
+    pub fn wall(&self, k: MineralKind) -> &PressureTable {
+        &self.tables[self.walls[k as usize].expect("wall table built for this scene")]
     }
 
     /// The table of a pair; panics if the pair was not built (a scene bug, not user input).
@@ -113,7 +153,7 @@ impl PairTables {
         &self.tables[i]
     }
 
-    /// How many tables were built.
+    /// How many tables were built, pair and wall tables together.
     pub fn count(&self) -> usize {
         self.tables.len()
     }

@@ -53,6 +53,9 @@ pub struct PressureTable {
     pub max_stiffness: f64,
     /// Largest net pressure over the table, Pa.
     pub max_pressure: f64,
+    /// Strongest net attraction over the table (0 when the law never attracts), Pa: with van
+    /// der Waals, the primary minimum that pulls two faces into contact.
+    pub max_attraction: f64,
 }
 
 impl PressureTable {
@@ -98,6 +101,7 @@ impl PressureTable {
             max_stiffness = max_stiffness.max(mi.abs() / h);
         }
         let max_pressure = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let max_attraction = p.iter().map(|x| -x).fold(0.0, f64::max);
         PressureTable {
             x0,
             inv_dx: 1.0 / dx,
@@ -108,6 +112,7 @@ impl PressureTable {
             h_cut,
             max_stiffness,
             max_pressure,
+            max_attraction,
         }
     }
 

@@ -15,6 +15,7 @@
 use rayon::prelude::*;
 
 use super::bodies::{Bodies, Bond, Cell};
+use super::contact::{contact, ContactOut};
 use crate::dem::geometry::cells::CellGrid;
 use crate::dem::geometry::segment::{closest_points, cross, Facing, Segment, V2};
 use crate::dem::pairs::PairTables;
@@ -22,10 +23,16 @@ use crate::dem::pairs::PairTables;
 /// Material and law parameters of the interaction loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceField {
-    /// Contact normal stiffness per unit depth, N/m².
+    /// Contact normal stiffness per unit depth of a contact whose thinner plate is `t_ref`
+    /// thick, N/m²; a contact of thicker plates is softer in proportion, so every contact
+    /// overlaps the same fraction of its thinner plate under the same force.
     pub k_n: f64,
-    /// Contact tangential stiffness, N/m².
+    /// Contact tangential stiffness (same scaling), N/m².
     pub k_s: f64,
+    /// Reference thickness of `k_n`, m.
+    pub t_ref: f64,
+    /// Largest admissible overlap / thinner thickness (physics.md §6: 2 %).
+    pub overlap_ratio: f64,
     /// Coulomb friction coefficient.
     pub mu: f64,
     /// Largest interaction cut-off over the pair tables, m.
@@ -34,6 +41,15 @@ pub struct ForceField {
     pub skin: f64,
     /// Time step of the (scaled) integration, for the tangential spring increment.
     pub dt: f64,
+}
+
+impl ForceField {
+    /// Normal and tangential contact stiffness of a contact whose thinner plate is `t` thick.
+    #[inline]
+    pub fn contact_stiffness(&self, t: f64) -> (f64, f64) {
+        let s = self.t_ref / t;
+        (self.k_n * s, self.k_s * s)
+    }
 }
 
 /// Neighbour list: candidate pairs within cut-off + skin, per-pair friction history.
@@ -176,18 +192,6 @@ struct BodyOut {
     reactions: Vec<Reaction>,
 }
 
-#[derive(Debug, Clone, Copy, Default)]
-struct ContactOut {
-    /// Force on j (−f on i).
-    f: V2,
-    lever_i: V2,
-    lever_j: V2,
-    active: bool,
-    overlap_ratio: f64,
-    /// Surface gap of the rounded rectangles (negative when overlapping), m.
-    gap: f64,
-}
-
 /// Where a strip's ray ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Target {
@@ -260,12 +264,20 @@ impl Forces {
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
             .for_each(|((out, tang), &(i, j, k))| {
-                *out = contact((i as usize, j as usize, k), bodies, segs, cell, ff, tang);
+                *out = contact(
+                    (i as usize, j as usize, k),
+                    bodies,
+                    segs,
+                    cell,
+                    tables,
+                    ff,
+                    tang,
+                );
             });
-        self.reduce(bodies, bonds, inter, ff.k_n);
+        self.reduce(bodies, bonds, inter);
     }
 
-    fn reduce(&mut self, bodies: &Bodies, bonds: &[Bond], inter: &Interactions, k_n: f64) {
+    fn reduce(&mut self, bodies: &Bodies, bonds: &[Bond], inter: &Interactions) {
         let n = bodies.len();
         self.force.clear();
         self.torque.clear();
@@ -309,19 +321,21 @@ impl Forces {
             let (i, j) = (i as usize, j as usize);
             self.min_gap[i] = self.min_gap[i].min(c.gap);
             self.min_gap[j] = self.min_gap[j].min(c.gap);
-            if !c.active {
+            if c.n == 0 {
                 continue;
             }
-            self.force[i] -= c.f;
-            self.force[j] += c.f;
-            self.torque[i] -= cross(c.lever_i, c.f);
-            self.torque[j] += cross(c.lever_j, c.f);
-            let m = c.f.norm();
-            self.scale[i] += m;
-            self.scale[j] += m;
-            for (b, lever) in [(i, c.lever_i), (j, c.lever_j)] {
-                self.stiff[b] += k_n;
-                self.rot_stiff[b] += k_n * lever.norm_squared();
+            for p in c.parts() {
+                self.force[i] -= p.f;
+                self.force[j] += p.f;
+                self.torque[i] -= cross(p.lever_i, p.f);
+                self.torque[j] += cross(p.lever_j, p.f);
+                let m = p.f.norm();
+                self.scale[i] += m;
+                self.scale[j] += m;
+                for (b, lever) in [(i, p.lever_i), (j, p.lever_j)] {
+                    self.stiff[b] += p.k;
+                    self.rot_stiff[b] += p.k * lever.norm_squared();
+                }
             }
             self.partners[i] += 1;
             self.partners[j] += 1;
@@ -550,7 +564,7 @@ fn body_pass(
                     }
                 }
                 Target::Wall(w) => {
-                    let t = tables.get(mi, mi);
+                    let t = tables.wall(mi);
                     let h = 2.0 * lam;
                     if h >= t.h_cut {
                         continue;
@@ -581,22 +595,23 @@ fn body_pass(
     // Mechanical contact of the rounded ends with the walls (frictionless).
     let (e1, e2) = si.ends();
     let half_t = 0.5 * si.thick;
+    let (kn, _) = ff.contact_stiffness(si.thick);
     for e in [e1, e2] {
         out.top_gap = out.top_gap.min(cell.top - e.y - half_t);
         let mut push = |delta: f64, wn: V2| {
             out.wall_gap = out.wall_gap.min(-delta);
             if delta > 0.0 {
-                let f = -wn * (ff.k_n * delta);
+                let f = -wn * (kn * delta);
                 let lever = e - si.center;
                 out.f += f;
                 out.torque += cross(lever, f);
-                out.stiff += ff.k_n;
-                out.rot_stiff += ff.k_n * lever.norm_squared();
+                out.stiff += kn;
+                out.rot_stiff += kn * lever.norm_squared();
                 out.scale += f.norm();
                 out.overlap = out.overlap.max(delta / si.thick);
                 if wn.y > 0.5 {
                     out.top_f -= f.y;
-                    out.top_stiff += ff.k_n;
+                    out.top_stiff += kn;
                 }
             }
         };
@@ -606,53 +621,5 @@ fn body_pass(
             push(half_t - e.x, V2::new(-1.0, 0.0));
             push(e.x + half_t - cell.width, V2::new(1.0, 0.0));
         }
-    }
-}
-
-/// Mechanical contact of pair (i, j) with Coulomb friction; updates the tangential history.
-fn contact(
-    (i, j, img): (usize, usize, i32),
-    bodies: &Bodies,
-    segs: &[Segment],
-    cell: &Cell,
-    ff: &ForceField,
-    tang: &mut f64,
-) -> ContactOut {
-    let si = segs[i];
-    let mut sj = segs[j];
-    sj.center = cell.image(bodies.pos[j], img);
-    let (pa, pb, _, _) = closest_points(&si, &sj);
-    let dvec = pb - pa;
-    let dist = dvec.norm();
-    let delta = 0.5 * (si.thick + sj.thick) - dist;
-    if delta <= 0.0 || dist == 0.0 {
-        *tang = 0.0;
-        return ContactOut {
-            gap: -delta,
-            ..ContactOut::default()
-        };
-    }
-    let nhat = dvec / dist;
-    let that = V2::new(-nhat.y, nhat.x);
-    let point = 0.5 * (pa + pb);
-    let lever_i = point - si.center;
-    let lever_j = point - sj.center;
-    let vel_at = |v: V2, w: f64, r: V2| v + V2::new(-w * r.y, w * r.x);
-    let vrel = vel_at(bodies.vel[j], bodies.omega[j], lever_j)
-        - vel_at(bodies.vel[i], bodies.omega[i], lever_i);
-    let fn_ = ff.k_n * delta;
-    let mut fs = *tang - ff.k_s * vrel.dot(&that) * ff.dt;
-    let cap = ff.mu * fn_;
-    if fs.abs() > cap {
-        fs = cap.copysign(fs);
-    }
-    *tang = fs;
-    ContactOut {
-        f: nhat * fn_ + that * fs,
-        lever_i,
-        lever_j,
-        active: true,
-        overlap_ratio: delta / si.thick.min(sj.thick),
-        gap: -delta,
     }
 }

@@ -56,7 +56,11 @@ const STIFF_DECAY: f64 = 0.99;
 const FIRE_A0: f64 = 0.1;
 const FIRE_NMIN: u32 = 5;
 const FIRE_DT_MAX: f64 = 2.0;
-const FIRE_DT_MIN: f64 = 0.02;
+/// FIRE halves its step on every reset, down to this floor. Density scaling already makes the
+/// unit step stable for every body, so a smaller step buys nothing; with the floor of the
+/// original scheme (0.02) a chattering contact anywhere drove the whole assembly down to a
+/// step of 0.02, 2500 times slower in displacement per step, and stages stalled there.
+const FIRE_DT_MIN: f64 = 1.0;
 
 impl Integrator {
     /// `t_min` is the thinnest plate, m.
