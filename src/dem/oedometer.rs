@@ -37,13 +37,11 @@ pub struct Scene {
     pub forces: Forces,
     pub integrator: Integrator,
     pub solid_area: f64,
-    /// Longest plate and thinnest body, m (for the contact stiffness).
+    /// Longest plate, m (for the contact stiffness; the thinnest plate and the admissible
+    /// overlap are the force field's `t_ref` and `overlap_ratio`).
     l_max: f64,
-    t_min: f64,
-    /// Largest allowed contact overlap / thickness.
-    overlap_ratio: f64,
     /// Factor (≥ 1) on the contact stiffness of [`Scene::set_stage`], raised whenever a contact
-    /// overlaps more than `overlap_ratio` (see [`Scene::stiffen_contacts`]).
+    /// overlaps more than the admissible ratio (see [`Scene::stiffen_contacts`]).
     contact_boost: f64,
 }
 
@@ -122,8 +120,6 @@ impl Scene {
                 integrator,
                 solid_area,
                 l_max,
-                t_min,
-                overlap_ratio: spec.solver.max_overlap_ratio,
                 contact_boost: 1.0,
             },
             counts,
@@ -137,7 +133,8 @@ impl Scene {
     /// stiffer than the stage needs, so the masses (density scaling) and the number of steps
     /// to equilibrium stay low at low stress.
     pub fn set_stage(&mut self, stress: f64) {
-        self.ff.k_n = self.contact_boost * stress * self.l_max / (self.overlap_ratio * self.t_min);
+        self.ff.k_n =
+            self.contact_boost * stress * self.l_max / (self.ff.overlap_ratio * self.ff.t_ref);
         self.ff.k_s = 0.5 * self.ff.k_n;
         for b in &mut self.bonds {
             b.k_axial = (stress * b.plate_len / (JOINT_TOL * b.seg_len)).min(b.k_layer);
@@ -151,8 +148,8 @@ impl Scene {
     /// contact force that actually occurs. Raised by at most 2× at a time; never lowered, so a
     /// stiffness that was needed once stays for the rest of the run.
     pub fn stiffen_contacts(&mut self, seen: f64) {
-        if seen > self.overlap_ratio {
-            let f = (seen / self.overlap_ratio).min(2.0);
+        if seen > self.ff.overlap_ratio {
+            let f = (seen / self.ff.overlap_ratio).min(2.0);
             self.contact_boost *= f;
             self.ff.k_n *= f;
             self.ff.k_s *= f;
