@@ -22,6 +22,8 @@ const E_WINDOW: u64 = 500;
 const E_WINDOW_TOL: f64 = 1e-4;
 /// Platen stress tolerance (physics.md §6 (b)).
 const STRESS_TOL: f64 = 0.005;
+/// How far past the admissible overlap an equilibrium may sit before the contacts are stiffened.
+const OVERLAP_SLACK: f64 = 1.1;
 /// Largest opening of a joint of a flexible plate under the whole plate's load at the stage
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
@@ -141,19 +143,23 @@ impl Scene {
         }
     }
 
-    /// Stiffen every contact when the deepest overlap `seen` (/ thinner thickness) exceeds the
-    /// admissible one: the stress over a whole plate, from which [`Scene::set_stage`] sizes
-    /// k_n, underestimates the force in a chain of plates carrying the load of its neighbours
-    /// (or in faces held by van der Waals), and physics.md §6 bounds the overlap at the largest
-    /// contact force that actually occurs. Raised by at most 2× at a time; never lowered, so a
-    /// stiffness that was needed once stays for the rest of the run.
-    pub fn stiffen_contacts(&mut self, seen: f64) {
-        if seen > self.ff.overlap_ratio {
-            let f = (seen / self.ff.overlap_ratio).min(2.0);
-            self.contact_boost *= f;
-            self.ff.k_n *= f;
-            self.ff.k_s *= f;
+    /// Stiffen every contact when, at equilibrium, the deepest overlap `seen` (/ thinner
+    /// thickness) exceeds the admissible one by more than [`OVERLAP_SLACK`]; returns whether it
+    /// did. The stress over a whole plate, from which [`Scene::set_stage`] sizes k_n,
+    /// underestimates the force in a chain of plates carrying the load of its neighbours, and
+    /// physics.md §6 bounds the overlap at the largest contact force that actually occurs.
+    /// Only an equilibrium says what that force is: while bodies still move, an overlap has not
+    /// yet answered the last stiffening, and raising k_n on it would ratchet without end. The
+    /// factor is never lowered, so a stiffness that was needed once stays for the whole run.
+    pub fn stiffen_contacts(&mut self, seen: f64) -> bool {
+        let f = seen / self.ff.overlap_ratio;
+        if f <= OVERLAP_SLACK {
+            return false;
         }
+        self.contact_boost *= f;
+        self.ff.k_n *= f;
+        self.ff.k_s *= f;
+        true
     }
 
     /// Void ratio of the cell, e = (A_cell − A_solid)/A_solid.
@@ -261,7 +267,6 @@ pub fn run(
                 return Err(RunError::Cancelled);
             }
             if steps.is_multiple_of(CHECK_EVERY) {
-                scene.stiffen_contacts(scene.forces.max_overlap_ratio);
                 ratio = scene.unbalanced_ratio(stress);
                 stress_err = (scene.forces.top_force / scene.cell.width - stress).abs() / stress;
                 let e = scene.void_ratio();
@@ -279,6 +284,12 @@ pub fn run(
                     f64::INFINITY
                 };
                 if ratio < tol && stress_err < STRESS_TOL && de < E_WINDOW_TOL {
+                    // At equilibrium the contact forces are the ones the stage really carries:
+                    // if one of them overlaps past the bound, stiffen and relax again.
+                    if scene.stiffen_contacts(scene.forces.max_overlap_ratio) {
+                        e_hist.clear();
+                        continue;
+                    }
                     converged = true;
                     break;
                 }
