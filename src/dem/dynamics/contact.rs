@@ -52,8 +52,8 @@ fn closest_on_axis(s: &Segment, p: V2) -> V2 {
 }
 
 /// Pairs of points (on i's axis, on j's axis) where the contact pushes: the ends of the overlap
-/// for near-parallel axes, else the closest points.
-fn manifold(si: &Segment, sj: &Segment, half_t: f64) -> ([(V2, V2); 2], usize) {
+/// for near-parallel axes, else `closest`, the closest points of the two axes.
+fn manifold(si: &Segment, sj: &Segment, half_t: f64, closest: (V2, V2)) -> ([(V2, V2); 2], usize) {
     let mut pts = [(V2::zeros(), V2::zeros()); 2];
     let mut n = 0;
     if cross(si.axis, sj.axis).abs() < PARALLEL_SIN {
@@ -77,7 +77,7 @@ fn manifold(si: &Segment, sj: &Segment, half_t: f64) -> ([(V2, V2); 2], usize) {
         }
     }
     if n == 0 {
-        let (pa, pb, _, _) = closest_points(si, sj);
+        let (pa, pb) = closest;
         let d = (pb - pa).norm();
         if d < half_t && d > 0.0 {
             pts[0] = (pa, pb);
@@ -111,7 +111,7 @@ pub fn contact(
         *tang = 0.0;
         return out;
     }
-    let (pts, np) = manifold(&si, &sj, half_t);
+    let (pts, np) = manifold(&si, &sj, half_t, (pa, pb));
     let t_thin = si.thick.min(sj.thick);
     let (mut kn, mut ks) = ff.contact_stiffness(t_thin);
     if np == 2 {
@@ -184,6 +184,11 @@ pub fn contact(
 mod tests {
     use super::*;
 
+    fn cp(a: &Segment, b: &Segment) -> (V2, V2) {
+        let (pa, pb, _, _) = closest_points(a, b);
+        (pa, pb)
+    }
+
     fn seg(x: f64, y: f64, angle: f64) -> Segment {
         Segment::new(V2::new(x, y), angle, 100e-9, 1e-9)
     }
@@ -192,7 +197,7 @@ mod tests {
     fn parallel_faces_touch_at_both_ends_of_their_overlap() {
         let a = seg(0.0, 0.0, 0.0);
         let b = seg(50e-9, 0.9e-9, 0.0);
-        let (pts, n) = manifold(&a, &b, 1e-9);
+        let (pts, n) = manifold(&a, &b, 1e-9, cp(&a, &b));
         assert_eq!(n, 2);
         assert!((pts[0].0.x + 50e-9).abs() < 1e-15 && (pts[1].0.x - 100e-9).abs() < 1e-15);
     }
@@ -202,21 +207,21 @@ mod tests {
         let a = seg(0.0, 0.0, 0.0);
         // Tilted by −0.05°: the right end sits 0.17 nm deeper than the left one.
         let b = seg(0.0, 0.9e-9, -0.05f64.to_radians());
-        let (pts, n) = manifold(&a, &b, 1e-9);
+        let (pts, n) = manifold(&a, &b, 1e-9, cp(&a, &b));
         assert_eq!(n, 2);
         let d0 = (pts[0].1 - pts[0].0).norm();
         let d1 = (pts[1].1 - pts[1].0).norm();
         assert!((d0 - d1 - 0.1745e-9).abs() < 1e-12, "{d0} {d1}");
         // Tilted by −0.2°, the left end (1.25 nm apart) no longer touches.
         let c = seg(0.0, 0.9e-9, -0.2f64.to_radians());
-        assert_eq!(manifold(&a, &c, 1e-9).1, 1);
+        assert_eq!(manifold(&a, &c, 1e-9, cp(&a, &c)).1, 1);
     }
 
     #[test]
     fn crossing_axes_use_the_closest_points() {
         let a = seg(0.0, 0.0, 0.0);
         let b = seg(0.0, 100.5e-9, std::f64::consts::FRAC_PI_2);
-        let (pts, n) = manifold(&a, &b, 1e-9);
+        let (pts, n) = manifold(&a, &b, 1e-9, cp(&a, &b));
         assert_eq!(n, 1);
         assert!((pts[0].1.y - 0.5e-9).abs() < 1e-15);
     }
