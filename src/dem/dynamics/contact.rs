@@ -51,11 +51,27 @@ fn closest_on_axis(s: &Segment, p: V2) -> V2 {
     s.center + s.axis * t
 }
 
-/// Pairs of points (on i's axis, on j's axis) where the contact pushes: the ends of the overlap
-/// for near-parallel axes, else `closest`, the closest points of the two axes.
-fn manifold(si: &Segment, sj: &Segment, half_t: f64, closest: (V2, V2)) -> ([(V2, V2); 2], usize) {
-    let mut pts = [(V2::zeros(), V2::zeros()); 2];
-    let mut n = 0;
+/// Where a contact pushes: up to two pairs of points (on i's axis, on j's axis), and for
+/// near-parallel axes the length of the overlap of their projections whose surfaces lie within
+/// `h_close` of each other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Manifold {
+    pts: [(V2, V2); 2],
+    n: usize,
+    /// Length of the overlap closer than `h_close`, m (0 off the near-parallel branch).
+    close: f64,
+}
+
+/// The ends of the overlap for near-parallel axes, else `closest`, the closest points of the
+/// two axes. The surface gap varies linearly along the overlap, from its value at one end to
+/// its value at the other, so the close length is the part of that line below `h_close`: it
+/// changes continuously as the plates move, also when one end comes into contact.
+fn manifold(si: &Segment, sj: &Segment, half_t: f64, h_close: f64, closest: (V2, V2)) -> Manifold {
+    let mut m = Manifold {
+        pts: [(V2::zeros(), V2::zeros()); 2],
+        n: 0,
+        close: 0.0,
+    };
     if cross(si.axis, sj.axis).abs() < PARALLEL_SIN {
         let (e1, e2) = sj.ends();
         let (r1, r2) = (
@@ -65,26 +81,37 @@ fn manifold(si: &Segment, sj: &Segment, half_t: f64, closest: (V2, V2)) -> ([(V2
         let lo = (-si.half_len).max(r1.min(r2));
         let hi = si.half_len.min(r1.max(r2));
         if hi > lo {
-            for xi in [lo, hi] {
+            let mut gaps = [0.0; 2];
+            for (k, xi) in [lo, hi].into_iter().enumerate() {
                 let p = si.center + si.axis * xi;
                 let q = closest_on_axis(sj, p);
                 let d = (q - p).norm();
+                gaps[k] = d - half_t;
                 if d < half_t && d > 0.0 {
-                    pts[n] = (p, q);
-                    n += 1;
+                    m.pts[m.n] = (p, q);
+                    m.n += 1;
                 }
             }
+            let (g0, g1) = (gaps[0].min(gaps[1]), gaps[0].max(gaps[1]));
+            let frac = if g1 <= h_close {
+                1.0
+            } else if g0 >= h_close {
+                0.0
+            } else {
+                (h_close - g0) / (g1 - g0)
+            };
+            m.close = frac * (hi - lo);
         }
     }
-    if n == 0 {
+    if m.n == 0 {
         let (pa, pb) = closest;
         let d = (pb - pa).norm();
         if d < half_t && d > 0.0 {
-            pts[0] = (pa, pb);
-            n = 1;
+            m.pts[0] = (pa, pb);
+            m.n = 1;
         }
     }
-    (pts, n)
+    m
 }
 
 /// Mechanical contact of pair (i, j) with Coulomb friction; updates the tangential history.
@@ -111,23 +138,21 @@ pub fn contact(
         *tang = 0.0;
         return out;
     }
-    let (pts, np) = manifold(&si, &sj, half_t, (pa, pb));
+    let table = tables.get(bodies.mineral[i], bodies.mineral[j]);
+    let m = manifold(&si, &sj, half_t, table.h_min, (pa, pb));
+    let (pts, np) = (m.pts, m.n);
     let t_thin = si.thick.min(sj.thick);
     let (mut kn, mut ks) = ff.contact_stiffness(t_thin);
-    if np == 2 {
-        // Faces in the primary minimum pull together with up to the law's strongest attraction
-        // over their whole overlap; the two springs stiffen so that pull still overlaps them at
-        // most the admissible fraction of the thinner plate (k_n is set from the stage stress,
-        // which can be a thousand times weaker than the van der Waals pull at contact).
-        let p_att = tables
-            .get(bodies.mineral[i], bodies.mineral[j])
-            .max_attraction;
-        let l_ov = (pts[1].0 - pts[0].0).norm();
-        let k_att = p_att * l_ov / (2.0 * ff.overlap_ratio * t_thin);
-        if k_att > kn {
-            ks *= k_att / kn;
-            kn = k_att;
-        }
+    // Faces in the primary minimum pull together with up to the law's strongest attraction
+    // over the length where they are that close; the springs stiffen so that pull still
+    // overlaps them at most the admissible fraction of the thinner plate (k_n is set from the
+    // stage stress, which can be a thousand times weaker than the van der Waals pull at
+    // contact). The close length, not whether the second end touches, sets the stiffness: a
+    // stiffness that jumped when that end came into contact made the pair chatter.
+    let k_att = table.max_attraction * m.close / (2.0 * ff.overlap_ratio * t_thin);
+    if k_att > kn {
+        ks *= k_att / kn;
+        kn = k_att;
     }
     let vel_at =
         |b: usize, r: V2| bodies.vel[b] + V2::new(-bodies.omega[b] * r.y, bodies.omega[b] * r.x);
@@ -197,7 +222,7 @@ mod tests {
     fn parallel_faces_touch_at_both_ends_of_their_overlap() {
         let a = seg(0.0, 0.0, 0.0);
         let b = seg(50e-9, 0.9e-9, 0.0);
-        let (pts, n) = manifold(&a, &b, 1e-9, cp(&a, &b));
+        let Manifold { pts, n, .. } = manifold(&a, &b, 1e-9, 0.4e-9, cp(&a, &b));
         assert_eq!(n, 2);
         assert!((pts[0].0.x + 50e-9).abs() < 1e-15 && (pts[1].0.x - 100e-9).abs() < 1e-15);
     }
@@ -207,21 +232,61 @@ mod tests {
         let a = seg(0.0, 0.0, 0.0);
         // Tilted by −0.05°: the right end sits 0.17 nm deeper than the left one.
         let b = seg(0.0, 0.9e-9, -0.05f64.to_radians());
-        let (pts, n) = manifold(&a, &b, 1e-9, cp(&a, &b));
+        let Manifold { pts, n, .. } = manifold(&a, &b, 1e-9, 0.4e-9, cp(&a, &b));
         assert_eq!(n, 2);
         let d0 = (pts[0].1 - pts[0].0).norm();
         let d1 = (pts[1].1 - pts[1].0).norm();
         assert!((d0 - d1 - 0.1745e-9).abs() < 1e-12, "{d0} {d1}");
         // Tilted by −0.2°, the left end (1.25 nm apart) no longer touches.
         let c = seg(0.0, 0.9e-9, -0.2f64.to_radians());
-        assert_eq!(manifold(&a, &c, 1e-9, cp(&a, &c)).1, 1);
+        assert_eq!(manifold(&a, &c, 1e-9, 0.4e-9, cp(&a, &c)).n, 1);
+    }
+
+    /// A pair tilted by θ, b's centre placed so that b's left end has surface gap `g_left`. The
+    /// distance from a's axis at ξ = ∓a cos θ (b's ends projected) to b's axis is
+    /// cos θ (y0 ± a sin θ).
+    fn tilted(g_left: f64, theta: f64) -> (Segment, Segment) {
+        let a = seg(0.0, 0.0, 0.0);
+        let y0 = (1e-9 + g_left) / theta.cos() - 100e-9 * theta.sin();
+        (a, seg(0.0, y0, -theta))
+    }
+
+    #[test]
+    fn the_close_length_is_continuous_when_the_second_end_touches() {
+        let th = 0.1f64.to_radians();
+        let h_c = 0.4e-9;
+        let (a, b) = tilted(-1e-13, th);
+        let m_in = manifold(&a, &b, 1e-9, h_c, cp(&a, &b));
+        let (a, b) = tilted(1e-13, th);
+        let m_out = manifold(&a, &b, 1e-9, h_c, cp(&a, &b));
+        assert_eq!((m_in.n, m_out.n), (2, 1));
+        // Both ends are within h_c: the whole overlap (2a cos θ) is close on either side.
+        let l_ov = 200e-9 * th.cos();
+        assert!((m_in.close - l_ov).abs() < 1e-15 && (m_out.close - l_ov).abs() < 1e-15);
+        // Tilted by 0.3°, left end 1.5 h_c open, right end in contact: the close part is
+        // where the linear gap profile lies below h_c.
+        let th = 0.3f64.to_radians();
+        let l_ov = 200e-9 * th.cos();
+        let (a, b) = tilted(1.5 * h_c, th);
+        let m = manifold(&a, &b, 1e-9, h_c, cp(&a, &b));
+        let y0 = b.center.y;
+        let g_l = th.cos() * (y0 + 100e-9 * th.sin()) - 1e-9;
+        let g_r = th.cos() * (y0 - 100e-9 * th.sin()) - 1e-9;
+        assert!(g_r < 0.0 && m.n == 1);
+        let want = l_ov * (h_c - g_r) / (g_l - g_r);
+        // (1e-5: the manifold measures to b's end point, which lies 3 pm beyond the foot of
+        // the perpendicular at this tilt.)
+        assert!((m.close - want).abs() < 1e-5 * want, "{} {want}", m.close);
+        // Farther apart than h_c everywhere: nothing is close.
+        let (a, b) = tilted(10.0 * h_c, 0.0);
+        assert_eq!(manifold(&a, &b, 1e-9, h_c, cp(&a, &b)).close, 0.0);
     }
 
     #[test]
     fn crossing_axes_use_the_closest_points() {
         let a = seg(0.0, 0.0, 0.0);
         let b = seg(0.0, 100.5e-9, std::f64::consts::FRAC_PI_2);
-        let (pts, n) = manifold(&a, &b, 1e-9, cp(&a, &b));
+        let Manifold { pts, n, .. } = manifold(&a, &b, 1e-9, 0.4e-9, cp(&a, &b));
         assert_eq!(n, 1);
         assert!((pts[0].1.y - 0.5e-9).abs() < 1e-15);
     }
