@@ -35,7 +35,8 @@ pub struct ContactOut {
     pub n: usize,
     /// Deepest overlap / thinner thickness.
     pub overlap_ratio: f64,
-    /// Surface gap of the rounded rectangles (negative when overlapping), m.
+    /// Surface gap of the rounded rectangles (negative when overlapping), m; beyond half the
+    /// neighbour skin only a lower bound of it.
     pub gap: f64,
 }
 
@@ -128,6 +129,17 @@ pub fn contact(
     let mut sj = segs[j];
     sj.center = cell.image(bodies.pos[j], img);
     let half_t = 0.5 * (si.thick + sj.thick);
+    // Most listed pairs are far from touching, and their gap only bounds the step cap, which
+    // never exceeds a quarter of the skin: a lower bound beyond half the skin serves as well
+    // as the exact gap and saves the closest-point search.
+    let bound = (sj.center - si.center).norm() - si.half_len - sj.half_len - half_t;
+    if bound > 0.5 * ff.skin {
+        *tang = 0.0;
+        return ContactOut {
+            gap: bound,
+            ..ContactOut::default()
+        };
+    }
     let (pa, pb, _, _) = closest_points(&si, &sj);
     let gap = (pb - pa).norm() - half_t;
     let mut out = ContactOut {

@@ -64,6 +64,10 @@ pub struct Interactions {
     pub tangential: Vec<f64>,
     start: Vec<u32>,
     nbr: Vec<(u32, i32)>,
+    /// For each neighbour entry, the index of the reverse entry (in the other body's list)
+    /// and of the pair.
+    mirror: Vec<u32>,
+    nbr_pair: Vec<u32>,
     ref_pos: Vec<V2>,
     ref_angle: Vec<f64>,
     grid: CellGrid,
@@ -145,11 +149,19 @@ impl Interactions {
             count[k + 1] += count[k];
         }
         let mut fill = count.clone();
-        self.nbr = vec![(0, 0); 2 * self.pairs.len()];
-        for &(i, j, k) in &self.pairs {
-            self.nbr[fill[i as usize] as usize] = (j, k);
+        let m = 2 * self.pairs.len();
+        self.nbr = vec![(0, 0); m];
+        self.mirror = vec![0; m];
+        self.nbr_pair = vec![0; m];
+        for (p, &(i, j, k)) in self.pairs.iter().enumerate() {
+            let (ei, ej) = (fill[i as usize], fill[j as usize]);
+            self.nbr[ei as usize] = (j, k);
+            self.nbr[ej as usize] = (i, -k);
+            self.mirror[ei as usize] = ej;
+            self.mirror[ej as usize] = ei;
+            self.nbr_pair[ei as usize] = p as u32;
+            self.nbr_pair[ej as usize] = p as u32;
             fill[i as usize] += 1;
-            self.nbr[fill[j as usize] as usize] = (i, -k);
             fill[j as usize] += 1;
         }
         self.start = count;
@@ -164,13 +176,14 @@ impl Interactions {
     }
 }
 
-/// A force that body i's strips apply to another body.
+/// The force that body i's strips apply to one of its neighbours, summed over the strips.
 #[derive(Debug, Clone, Copy, Default)]
 struct Reaction {
-    j: u32,
     f: V2,
     torque: f64,
     stiff: f64,
+    /// Sum of the strip forces' magnitudes, N/m.
+    scale: f64,
 }
 
 /// What one body's own pass produces.
@@ -189,15 +202,30 @@ struct BodyOut {
     wall_gap: f64,
     /// Smallest surface gap to the top platen, m.
     top_gap: f64,
+    /// Reaction on each neighbour, in the order of `Interactions::neighbours(i)`.
     reactions: Vec<Reaction>,
+    /// Strip hits on neighbours.
+    hits: u32,
+}
+
+/// Everything that acts on one body, gathered by [`Forces::reduce`].
+#[derive(Debug, Clone, Copy, Default)]
+struct BodySum {
+    f: V2,
+    torque: f64,
+    stiff: f64,
+    rot_stiff: f64,
+    scale: f64,
+    partners: u32,
+    min_gap: f64,
 }
 
 /// Where a strip's ray ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Target {
     None,
-    /// A body and its periodic image.
-    Body(u32, i32),
+    /// A body, its periodic image and its place in the neighbour list.
+    Body(u32, i32, u32),
     /// A wall by index: 0 bottom, 1 top, 2 left, 3 right.
     Wall(u8),
 }
@@ -230,6 +258,7 @@ pub struct Forces {
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
     contacts: Vec<ContactOut>,
+    sums: Vec<BodySum>,
     /// Pose of every segment this evaluation (axis vectors computed once per step).
     segs: Vec<Segment>,
 }
@@ -277,8 +306,57 @@ impl Forces {
         self.reduce(bodies, bonds, inter);
     }
 
+    /// Each body gathers what acts on it, in parallel and in a fixed order (its own strips,
+    /// then its neighbour entries in list order: their strips' reactions and the contacts), so
+    /// the sums do not depend on the thread count; then the joints and the platen totals.
     fn reduce(&mut self, bodies: &Bodies, bonds: &[Bond], inter: &Interactions) {
         let n = bodies.len();
+        let outs = &self.outs;
+        let contacts = &self.contacts;
+        self.sums.resize(n, BodySum::default());
+        self.sums.par_iter_mut().enumerate().for_each(|(b, s)| {
+            let o = &outs[b];
+            *s = BodySum {
+                f: o.f,
+                torque: o.torque,
+                stiff: o.stiff,
+                rot_stiff: o.rot_stiff,
+                scale: o.scale,
+                partners: o.partners,
+                min_gap: o.wall_gap,
+            };
+            let a2 = bodies.half_len[b].powi(2) / 3.0;
+            let (lo, hi) = (inter.start[b] as usize, inter.start[b + 1] as usize);
+            for e in lo..hi {
+                let i = inter.nbr[e].0 as usize;
+                let r = &outs[i].reactions[inter.mirror[e] as usize - inter.start[i] as usize];
+                s.f += r.f;
+                s.torque += r.torque;
+                s.stiff += r.stiff;
+                s.rot_stiff += r.stiff * a2;
+                s.scale += r.scale;
+                let p = inter.nbr_pair[e] as usize;
+                let c = &contacts[p];
+                s.min_gap = s.min_gap.min(c.gap);
+                if c.n == 0 {
+                    continue;
+                }
+                let first = inter.pairs[p].0 as usize == b;
+                for part in c.parts() {
+                    let (f, lever) = if first {
+                        (-part.f, part.lever_i)
+                    } else {
+                        (part.f, part.lever_j)
+                    };
+                    s.f += f;
+                    s.torque += cross(lever, f);
+                    s.scale += f.norm();
+                    s.stiff += part.k;
+                    s.rot_stiff += part.k * lever.norm_squared();
+                }
+                s.partners += 1;
+            }
+        });
         self.force.clear();
         self.torque.clear();
         self.stiff.clear();
@@ -286,6 +364,15 @@ impl Forces {
         self.scale.clear();
         self.partners.clear();
         self.min_gap.clear();
+        for s in &self.sums {
+            self.force.push(s.f);
+            self.torque.push(s.torque);
+            self.stiff.push(s.stiff);
+            self.rot_stiff.push(s.rot_stiff);
+            self.scale.push(s.scale);
+            self.partners.push(s.partners);
+            self.min_gap.push(s.min_gap);
+        }
         self.top_force = 0.0;
         self.top_stiff = 0.0;
         self.bottom_force = 0.0;
@@ -293,52 +380,13 @@ impl Forces {
         self.top_gap = f64::INFINITY;
         let mut evals = 0u64;
         for o in &self.outs {
-            self.force.push(o.f);
-            self.torque.push(o.torque);
-            self.stiff.push(o.stiff);
-            self.rot_stiff.push(o.rot_stiff);
-            self.scale.push(o.scale);
-            self.partners.push(o.partners);
-            self.min_gap.push(o.wall_gap);
             self.top_gap = self.top_gap.min(o.top_gap);
             self.top_force += o.top_f;
             self.top_stiff += o.top_stiff;
             self.max_overlap_ratio = self.max_overlap_ratio.max(o.overlap);
-            evals += o.reactions.len() as u64;
+            evals += o.hits as u64;
         }
-        for i in 0..n {
-            for r in &self.outs[i].reactions {
-                let j = r.j as usize;
-                self.force[j] += r.f;
-                self.torque[j] += r.torque;
-                self.stiff[j] += r.stiff;
-                self.rot_stiff[j] += r.stiff * bodies.half_len[j].powi(2) / 3.0;
-                self.scale[j] += r.f.norm();
-            }
-        }
-        for (k, c) in self.contacts.iter().enumerate() {
-            let (i, j, _) = inter.pairs[k];
-            let (i, j) = (i as usize, j as usize);
-            self.min_gap[i] = self.min_gap[i].min(c.gap);
-            self.min_gap[j] = self.min_gap[j].min(c.gap);
-            if c.n == 0 {
-                continue;
-            }
-            for p in c.parts() {
-                self.force[i] -= p.f;
-                self.force[j] += p.f;
-                self.torque[i] -= cross(p.lever_i, p.f);
-                self.torque[j] += cross(p.lever_j, p.f);
-                let m = p.f.norm();
-                self.scale[i] += m;
-                self.scale[j] += m;
-                for (b, lever) in [(i, p.lever_i), (j, p.lever_j)] {
-                    self.stiff[b] += p.k;
-                    self.rot_stiff[b] += p.k * lever.norm_squared();
-                }
-            }
-            self.partners[i] += 1;
-            self.partners[j] += 1;
+        for c in self.contacts.iter().filter(|c| c.n > 0) {
             self.max_overlap_ratio = self.max_overlap_ratio.max(c.overlap_ratio);
         }
         for b in bonds {
@@ -435,6 +483,9 @@ fn body_pass(
     out.wall_gap = f64::INFINITY;
     out.top_gap = f64::INFINITY;
     out.reactions.clear();
+    out.reactions
+        .resize(inter.neighbours(i).len(), Reaction::default());
+    out.hits = 0;
     let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
     let a = si.half_len;
@@ -443,7 +494,7 @@ fn body_pass(
     best.clear();
     best.resize(4 * k, NO_HIT);
     let mi = bodies.mineral[i];
-    for &(j, img) in inter.neighbours(i) {
+    for (e, &(j, img)) in inter.neighbours(i).iter().enumerate() {
         let ju = j as usize;
         let rel = cell.image(bodies.pos[ju], img) - si.center;
         let mut sj = segs[ju];
@@ -471,7 +522,7 @@ fn body_pass(
                         &mut best[base..base + 2],
                         Hit {
                             lam,
-                            target: Target::Body(j, img),
+                            target: Target::Body(j, img, e as u32),
                             cover: (hi - lo) / ds,
                             xi,
                         },
@@ -535,7 +586,7 @@ fn body_pass(
             let dsw = ds * weight;
             match hit.target {
                 Target::None => {}
-                Target::Body(j, img) => {
+                Target::Body(j, img, e) => {
                     let ju = j as usize;
                     let t = tables.get(mi, bodies.mineral[ju]);
                     if lam >= t.h_cut {
@@ -552,12 +603,12 @@ fn body_pass(
                     out.scale += fm.abs();
                     let rel = cell.image(bodies.pos[ju], img) - si.center;
                     let lever_j = lever + d * lam - rel;
-                    out.reactions.push(Reaction {
-                        j,
-                        f: -f,
-                        torque: cross(lever_j, -f),
-                        stiff: kk,
-                    });
+                    let r = &mut out.reactions[e as usize];
+                    r.f -= f;
+                    r.torque += cross(lever_j, -f);
+                    r.stiff += kk;
+                    r.scale += fm.abs();
+                    out.hits += 1;
                     if j != last_partner {
                         out.partners += 1;
                         last_partner = j;
