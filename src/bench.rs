@@ -17,6 +17,9 @@ pub struct Row {
     pub seconds: f64,
     pub segment_steps_per_s: f64,
     pub pair_evals_per_s: f64,
+    /// Neighbour-list rebuilds during the measured steps: each costs a few steps, and one body
+    /// moving half the skin triggers it for all, so larger samples rebuild more often.
+    pub rebuilds: u64,
 }
 
 /// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`.
@@ -34,6 +37,7 @@ pub fn throughput(particles: u32, threads: usize, steps: u64) -> Result<Row, Str
         let (mut scene, _) = Scene::build(&spec).map_err(|e| e.to_string())?;
         let stress = spec.loading.stages_kpa[0] * 1e3;
         scene.step(Some(stress));
+        let builds0 = scene.inter.builds;
         let start = Instant::now();
         let mut evals = 0u64;
         for _ in 0..steps {
@@ -49,6 +53,7 @@ pub fn throughput(particles: u32, threads: usize, steps: u64) -> Result<Row, Str
             seconds,
             segment_steps_per_s: (n as u64 * steps) as f64 / seconds,
             pair_evals_per_s: evals as f64 / seconds,
+            rebuilds: scene.inter.builds - builds0,
         })
     })
 }
@@ -70,7 +75,7 @@ pub fn scaling_exponent(rows: &[Row]) -> f64 {
 /// The markdown report of a throughput sweep.
 pub fn report(particle_counts: &[u32], steps: u64) -> Result<String, String> {
     let mut out = String::from(
-        "| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s |\n|---:|---:|---:|---:|---:|---:|\n",
+        "| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();
@@ -79,13 +84,14 @@ pub fn report(particle_counts: &[u32], steps: u64) -> Result<String, String> {
         let r2 = throughput(p, 2, steps)?;
         for r in [r1, r2] {
             out.push_str(&format!(
-                "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} |\n",
+                "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} |\n",
                 r.segments,
                 r.threads,
                 r.steps,
                 r.seconds,
                 r.segment_steps_per_s,
-                r.pair_evals_per_s
+                r.pair_evals_per_s,
+                r.rebuilds
             ));
         }
         speedups.push((r1.segments, r1.seconds / r2.seconds));
