@@ -166,7 +166,7 @@ fn parallel_stack_reproduces_theory() {
 /// Check 5 for fraction 0: a random kaolinite fabric (30 plates, seed 1, every other field at
 /// its default) reaches the equilibrium criteria of physics.md §6 at every one of the 13
 /// default stages within the default budget; e falls on every loading stage and rises on every
-/// unloading stage. (Seeds 3 and 4 still miss one or two unloading stages; montmorillonite
+/// unloading stage. (Seeds 3 and 4 still miss one late unloading stage each; montmorillonite
 /// fabrics do not converge yet; see the README.)
 #[test]
 fn a_random_kaolinite_fabric_converges_at_every_stage() {

@@ -17,14 +17,13 @@ use crate::dem::pairs::PairTables;
 /// Below this |sin| of the angle between two axes a contact gets the two-point manifold.
 const PARALLEL_SIN: f64 = 0.26;
 
-/// One force of a contact: `f` acts on j (−f on i) at the given levers, along `dir` with
-/// tangent stiffness `k` (N/m²).
+/// One force of a contact: `f` acts on j (−f on i) at the given levers, with tangent stiffness
+/// `k` (N/m²) along it.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Part {
     pub f: V2,
     pub lever_i: V2,
     pub lever_j: V2,
-    pub dir: V2,
     pub k: f64,
 }
 
@@ -181,7 +180,6 @@ pub fn contact(
             f: nhat * fn_,
             lever_i: point - si.center,
             lever_j: point - sj.center,
-            dir: nhat,
             k: kn,
         };
         out.n += 1;
@@ -210,7 +208,6 @@ pub fn contact(
         f: that * fs,
         lever_i,
         lever_j,
-        dir: that,
         k: if stick { ks } else { 0.0 },
     };
     out.n += 1;
