@@ -162,27 +162,38 @@ pub fn brent(mut f: impl FnMut(f64) -> f64, mut a: f64, mut b: f64, xtol: f64) -
 }
 
 /// Limit Hermite slopes (Fritsch–Carlson) so the interpolant is monotone wherever the data are.
-/// `x` is the uniform node spacing; `y` the values; `m` the slopes dy/dx, modified in place.
+/// `dx` is the uniform node spacing; `y` the values; `m` the slopes dy/dx, modified in place.
+///
+/// A node where the secants on either side change sign is a local extremum of the data; its
+/// slope is left as given, so a smooth maximum (the constant-potential switch gap of
+/// physics.md §4.3) is not flattened to first-order accuracy. The intervals beside it are the
+/// only ones that may hold an extremum of the interpolant.
 pub fn limit_monotone(dx: f64, y: &[f64], m: &mut [f64]) {
-    for i in 0..y.len().saturating_sub(1) {
-        let delta = (y[i + 1] - y[i]) / dx;
-        if delta == 0.0 {
+    let n = y.len();
+    let delta = |i: usize| (y[i + 1] - y[i]) / dx;
+    let extremum = |j: usize| j > 0 && j + 1 < n && delta(j - 1) * delta(j) < 0.0;
+    for i in 0..n.saturating_sub(1) {
+        let d = delta(i);
+        if d == 0.0 {
             m[i] = 0.0;
             m[i + 1] = 0.0;
             continue;
         }
+        if extremum(i) || extremum(i + 1) {
+            continue;
+        }
         for j in [i, i + 1] {
-            if m[j] != 0.0 && (m[j] > 0.0) != (delta > 0.0) {
+            if m[j] != 0.0 && (m[j] > 0.0) != (d > 0.0) {
                 m[j] = 0.0;
             }
         }
-        let a = m[i] / delta;
-        let b = m[i + 1] / delta;
+        let a = m[i] / d;
+        let b = m[i + 1] / d;
         let s = a * a + b * b;
         if s > 9.0 {
             let tau = 3.0 / s.sqrt();
-            m[i] = tau * a * delta;
-            m[i + 1] = tau * b * delta;
+            m[i] = tau * a * d;
+            m[i + 1] = tau * b * d;
         }
     }
 }

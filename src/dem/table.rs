@@ -222,4 +222,30 @@ mod tests {
         };
         assert_matches_direct(&law, 0.99, 400);
     }
+
+    /// A case proptest found: constant potential, σ = 0.0049 against 0.223 C/m², where the
+    /// pressure peaks at the switch gap (0.818 nm). Fritsch–Carlson limiting zeroed the slopes
+    /// beside the peak and cost 1.9e-4 there; the peak is sampled densely on both sides.
+    #[test]
+    fn table_keeps_the_switch_gap_maximum() {
+        let f = Fluid::new(0.2047, 2.0, 328.2, 38.97);
+        let law = PairLaw {
+            ddl: DdlPair::new(&f, 0.00485, 0.2229, BoundaryCondition::ConstantPotential),
+            vdw: None,
+        };
+        let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
+        let hs = law.ddl.switch_gap();
+        let from = (hs / 1.03 / 0.4e-9).ln() / (t.h_cut / 0.4e-9).ln();
+        let to = (hs * 1.03 / 0.4e-9).ln() / (t.h_cut / 0.4e-9).ln();
+        for k in 0..=600 {
+            let u = from + (to - from) * k as f64 / 600.0;
+            let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(u);
+            let direct = law.net(h);
+            let got = t.pressure(h);
+            assert!(
+                (got - direct).abs() <= 1e-4 * direct.abs().max(1.0),
+                "h={h}: {got} vs {direct}"
+            );
+        }
+    }
 }
