@@ -18,13 +18,14 @@ use crate::dem::pairs::PairTables;
 const PARALLEL_SIN: f64 = 0.26;
 
 /// One force of a contact: `f` acts on j (−f on i) at the given levers, with tangent stiffness
-/// `k` (N/m²) along it.
+/// `k` (N/m²) along the unit direction `dir`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Part {
     pub f: V2,
     pub lever_i: V2,
     pub lever_j: V2,
     pub k: f64,
+    pub dir: V2,
 }
 
 /// The forces of one contact: up to two normal springs and the tangential spring.
@@ -181,6 +182,7 @@ pub fn contact(
             lever_i: point - si.center,
             lever_j: point - sj.center,
             k: kn,
+            dir: nhat,
         };
         out.n += 1;
         out.overlap_ratio = out.overlap_ratio.max(delta / t_thin);
@@ -209,6 +211,7 @@ pub fn contact(
         lever_i,
         lever_j,
         k: if stick { ks } else { 0.0 },
+        dir: that,
     };
     out.n += 1;
     out

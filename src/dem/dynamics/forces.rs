@@ -176,12 +176,48 @@ impl Interactions {
     }
 }
 
+/// A symmetric 2×2 stiffness tensor per unit depth, N/m²: Σ k d dᵀ over the springs acting on a
+/// body, each of stiffness k along its unit direction d.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Sym2 {
+    pub xx: f64,
+    pub xy: f64,
+    pub yy: f64,
+}
+
+impl Sym2 {
+    /// Add a spring of stiffness `k` along the unit vector `d`.
+    #[inline]
+    pub fn add(&mut self, k: f64, d: V2) {
+        self.xx += k * d.x * d.x;
+        self.xy += k * d.x * d.y;
+        self.yy += k * d.y * d.y;
+    }
+
+    /// Add an isotropic stiffness `k`.
+    #[inline]
+    pub fn add_iso(&mut self, k: f64) {
+        self.xx += k;
+        self.yy += k;
+    }
+
+    #[inline]
+    pub fn plus(self, o: Sym2) -> Sym2 {
+        Sym2 {
+            xx: self.xx + o.xx,
+            xy: self.xy + o.xy,
+            yy: self.yy + o.yy,
+        }
+    }
+}
+
 /// The force that body i's strips apply to one of its neighbours, summed over the strips.
 #[derive(Debug, Clone, Copy, Default)]
 struct Reaction {
     f: V2,
     torque: f64,
     stiff: f64,
+    stiff_t: Sym2,
     /// Sum of the strip forces' magnitudes, N/m.
     scale: f64,
 }
@@ -192,6 +228,7 @@ struct BodyOut {
     f: V2,
     torque: f64,
     stiff: f64,
+    stiff_t: Sym2,
     rot_stiff: f64,
     scale: f64,
     top_f: f64,
@@ -214,6 +251,7 @@ struct BodySum {
     f: V2,
     torque: f64,
     stiff: f64,
+    stiff_t: Sym2,
     rot_stiff: f64,
     scale: f64,
     partners: u32,
@@ -237,6 +275,8 @@ pub struct Forces {
     pub torque: Vec<f64>,
     /// Translational stiffness acting on each body, N/m² (for mass scaling).
     pub stiff: Vec<f64>,
+    /// The same as a tensor, Σ k d dᵀ over the springs' directions, N/m².
+    pub stiff_t: Vec<Sym2>,
     /// Rotational stiffness, N·m/m.
     pub rot_stiff: Vec<f64>,
     /// Sum of the magnitudes of the interaction forces on each body (unbalanced-force ratio).
@@ -320,6 +360,7 @@ impl Forces {
                 f: o.f,
                 torque: o.torque,
                 stiff: o.stiff,
+                stiff_t: o.stiff_t,
                 rot_stiff: o.rot_stiff,
                 scale: o.scale,
                 partners: o.partners,
@@ -333,6 +374,7 @@ impl Forces {
                 s.f += r.f;
                 s.torque += r.torque;
                 s.stiff += r.stiff;
+                s.stiff_t = s.stiff_t.plus(r.stiff_t);
                 s.rot_stiff += r.stiff * a2;
                 s.scale += r.scale;
                 let p = inter.nbr_pair[e] as usize;
@@ -352,6 +394,7 @@ impl Forces {
                     s.torque += cross(lever, f);
                     s.scale += f.norm();
                     s.stiff += part.k;
+                    s.stiff_t.add(part.k, part.dir);
                     s.rot_stiff += part.k * lever.norm_squared();
                 }
                 s.partners += 1;
@@ -360,6 +403,7 @@ impl Forces {
         self.force.clear();
         self.torque.clear();
         self.stiff.clear();
+        self.stiff_t.clear();
         self.rot_stiff.clear();
         self.scale.clear();
         self.partners.clear();
@@ -368,6 +412,7 @@ impl Forces {
             self.force.push(s.f);
             self.torque.push(s.torque);
             self.stiff.push(s.stiff);
+            self.stiff_t.push(s.stiff_t);
             self.rot_stiff.push(s.rot_stiff);
             self.scale.push(s.scale);
             self.partners.push(s.partners);
@@ -407,6 +452,7 @@ impl Forces {
             self.torque[c] -= m;
             for (k, half) in [(a, sa.half_len), (c, sc.half_len)] {
                 self.stiff[k] += b.k_axial;
+                self.stiff_t[k].add_iso(b.k_axial);
                 self.rot_stiff[k] += b.k_bend + b.k_axial * half * half;
             }
         }
@@ -474,6 +520,7 @@ fn body_pass(
     out.f = V2::zeros();
     out.torque = 0.0;
     out.stiff = 0.0;
+    out.stiff_t = Sym2::default();
     out.rot_stiff = 0.0;
     out.scale = 0.0;
     out.top_f = 0.0;
@@ -598,7 +645,12 @@ fn body_pass(
                     out.f += f;
                     out.torque += cross(lever, f);
                     let kk = 0.5 * dp.abs() * dsw;
+                    // A strip that covers only part of its length changes its force as the
+                    // cover changes, by P per unit length of sliding: a stiffness too.
+                    let kc = if weight < 1.0 { 0.5 * p.abs() } else { 0.0 };
                     out.stiff += kk;
+                    out.stiff_t.add(kk, d);
+                    out.stiff_t.add_iso(kc);
                     out.rot_stiff += kk * lever.norm_squared();
                     out.scale += fm.abs();
                     let rel = cell.image(bodies.pos[ju], img) - si.center;
@@ -607,6 +659,8 @@ fn body_pass(
                     r.f -= f;
                     r.torque += cross(lever_j, -f);
                     r.stiff += kk;
+                    r.stiff_t.add(kk, d);
+                    r.stiff_t.add_iso(kc);
                     r.scale += fm.abs();
                     out.hits += 1;
                     if j != last_partner {
@@ -633,6 +687,7 @@ fn body_pass(
                     out.torque += cross(lever, f);
                     let kk = 2.0 * dp.abs() * dsw * c * c;
                     out.stiff += kk;
+                    out.stiff_t.add(kk, wn);
                     out.rot_stiff += kk * lever.norm_squared();
                     out.scale += f.norm();
                     if w == 1 {
@@ -657,6 +712,7 @@ fn body_pass(
                 out.f += f;
                 out.torque += cross(lever, f);
                 out.stiff += kn;
+                out.stiff_t.add(kn, wn);
                 out.rot_stiff += kn * lever.norm_squared();
                 out.scale += f.norm();
                 out.overlap = out.overlap.max(delta / si.thick);

@@ -2,12 +2,16 @@
 //! damping or FIRE, and a displacement cap.
 //!
 //! Static equilibria do not depend on masses, so each body's mass is set every step from the
-//! stiffness acting on it, m_i = K_i (Δt / 2f)², putting every body at the same fraction f of
-//! its own stability limit with Δt = 1 (scaled time). Thin montmorillonite layers next to thick
-//! kaolinite then cost nothing extra.
+//! stiffness acting on it, M_i = (K_i + k_floor I)(Δt / 2f)², putting every body at the same
+//! fraction f of its own stability limit with Δt = 1 (scaled time). Thin montmorillonite layers
+//! next to thick kaolinite then cost nothing extra. Under Cundall damping K_i is the 2×2 tensor
+//! Σ k d dᵀ of the springs on body i, so the mass differs by direction: a plate held across its
+//! faces by the double layer but free along its length moves along it at the pace of what holds
+//! it there. FIRE uses the scalar Σ k. The rotational inertia comes from the scalar
+//! Σ k |lever|².
 
 use super::bodies::{Bodies, Cell};
-use super::forces::Forces;
+use super::forces::{Forces, Sym2};
 use crate::dem::geometry::segment::V2;
 use crate::dem::spec::Scheme;
 
@@ -39,6 +43,7 @@ pub struct Integrator {
     /// stiffness, or the previous value decayed by [`STIFF_DECAY`] per step if that is larger,
     /// so masses rise at once when a contact forms but fall only slowly.
     kt: Vec<f64>,
+    ktt: Vec<Sym2>,
     kr: Vec<f64>,
     ktop: f64,
 }
@@ -62,6 +67,52 @@ const FIRE_DT_MAX: f64 = 2.0;
 /// step of 0.02, 2500 times slower in displacement per step, and stages stalled there.
 const FIRE_DT_MIN: f64 = 1.0;
 
+/// m·v for a symmetric 2×2 m.
+fn mul(m: Sym2, v: V2) -> V2 {
+    V2::new(m.xx * v.x + m.xy * v.y, m.xy * v.x + m.yy * v.y)
+}
+
+/// m⁻¹·v for a symmetric positive definite 2×2 m.
+fn solve(m: Sym2, v: V2) -> V2 {
+    let det = m.xx * m.yy - m.xy * m.xy;
+    V2::new(m.yy * v.x - m.xy * v.y, m.xx * v.y - m.xy * v.x) / det
+}
+
+/// The effective stiffness tensor: the current one plus the positive part of the previous one
+/// decayed by [`STIFF_DECAY`] minus it, so stiffness rises at once and falls slowly in every
+/// direction.
+fn decayed(prev: Sym2, now: Sym2) -> Sym2 {
+    let d = Sym2 {
+        xx: STIFF_DECAY * prev.xx - now.xx,
+        xy: STIFF_DECAY * prev.xy - now.xy,
+        yy: STIFF_DECAY * prev.yy - now.yy,
+    };
+    let mean = 0.5 * (d.xx + d.yy);
+    let r = (0.25 * (d.xx - d.yy).powi(2) + d.xy * d.xy).sqrt();
+    let (hi, lo) = (mean + r, mean - r);
+    if lo >= 0.0 {
+        return now.plus(d);
+    }
+    if hi <= 0.0 {
+        return now;
+    }
+    // One positive eigenvalue: add hi·e eᵀ.
+    let e1 = V2::new(d.xy, hi - d.xx);
+    let e2 = V2::new(hi - d.yy, d.xy);
+    let e = if e1.norm_squared() > e2.norm_squared() {
+        e1
+    } else {
+        e2
+    };
+    let n2 = e.norm_squared();
+    if n2 == 0.0 {
+        return now;
+    }
+    let mut out = now;
+    out.add(hi / n2, e);
+    out
+}
+
 impl Integrator {
     /// `t_min` is the thinnest plate, m.
     pub fn new(
@@ -84,6 +135,7 @@ impl Integrator {
             fire_a: FIRE_A0,
             fire_pos: 0,
             kt: Vec::new(),
+            ktt: Vec::new(),
             kr: Vec::new(),
             ktop: 0.0,
         }
@@ -94,6 +146,17 @@ impl Integrator {
     pub fn mass(&self, k: f64) -> f64 {
         let c = 0.5 / self.factor;
         k.max(self.stiff_floor) * c * c
+    }
+
+    /// Mass tensor of a body with stiffness tensor k.
+    fn mass_tensor(&self, k: Sym2) -> Sym2 {
+        let c = 0.5 / self.factor;
+        let c2 = c * c;
+        Sym2 {
+            xx: (k.xx + self.stiff_floor) * c2,
+            xy: k.xy * c2,
+            yy: (k.yy + self.stiff_floor) * c2,
+        }
     }
 
     /// Reset the FIRE state and all velocities (start of a stage).
@@ -181,6 +244,7 @@ impl Integrator {
             }
         }
         let dt = self.dt();
+        self.ktt.resize(n, Sym2::default());
         self.kt.resize(n, 0.0);
         self.kr.resize(n, 0.0);
         for i in 0..n {
@@ -189,22 +253,37 @@ impl Integrator {
             let (kt0, kr0) = (self.kt[i], self.kr[i]);
             self.kt[i] = forces.stiff[i].max(STIFF_DECAY * kt0);
             self.kr[i] = forces.rot_stiff[i].max(STIFF_DECAY * kr0);
-            if self.kt[i] > kt0 && kt0 > 0.0 {
-                bodies.vel[i] *= kt0.max(self.stiff_floor) / self.kt[i].max(self.stiff_floor);
-            }
             if self.kr[i] > kr0 && kr0 > 0.0 {
                 bodies.omega[i] *= kr0 / self.kr[i];
             }
-            let m = self.mass(self.kt[i]);
             // The rotational stiffness floor is the translational one times a²/3 (N·m/m),
             // not the translational floor itself: units matter here.
             let a2 = bodies.half_len[i].powi(2) / 3.0;
             let c = 0.5 / self.factor;
-            let inertia = (self.kr[i].max(self.stiff_floor * a2) * c * c).max(m * a2);
-            let f = forces.force[i];
+            let inertia =
+                (self.kr[i].max(self.stiff_floor * a2) * c * c).max(self.mass(self.kt[i]) * a2);
+            // Translation under Cundall damping: a mass tensor from the stiffness tensor, so a
+            // plate between two parallel neighbours, stiff across its faces and free along its
+            // length, slides at the pace of what holds it along its length, not across. FIRE
+            // keeps the scalar mass (the tensor was measured with Cundall damping only).
             let mut v = bodies.vel[i];
-            v.x += self.damp(f.x, v.x) / m * dt;
-            v.y += self.damp(f.y, v.y) / m * dt;
+            let f = forces.force[i];
+            if self.scheme == Scheme::Cundall {
+                let old = self.mass_tensor(self.ktt[i]);
+                self.ktt[i] = decayed(self.ktt[i], forces.stiff_t[i]);
+                let m = self.mass_tensor(self.ktt[i]);
+                let p = mul(old, v);
+                let v_p = solve(m, p);
+                if p.dot(&v_p) < v.dot(&mul(m, v)) {
+                    v = v_p;
+                }
+                v += solve(m, V2::new(self.damp(f.x, v.x), self.damp(f.y, v.y))) * dt;
+            } else {
+                if self.kt[i] > kt0 && kt0 > 0.0 {
+                    v *= kt0.max(self.stiff_floor) / self.kt[i].max(self.stiff_floor);
+                }
+                v += f / self.mass(self.kt[i]) * dt;
+            }
             let mut w =
                 bodies.omega[i] + self.damp(forces.torque[i], bodies.omega[i]) / inertia * dt;
             let reach = v.norm() * dt + w.abs() * bodies.half_len[i] * dt;
@@ -236,5 +315,47 @@ impl Integrator {
             cell.top_vel = v;
             cell.top += v * dt;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: Sym2, b: Sym2) -> bool {
+        (a.xx - b.xx).abs() < 1e-12 && (a.xy - b.xy).abs() < 1e-12 && (a.yy - b.yy).abs() < 1e-12
+    }
+
+    #[test]
+    fn stiffness_rises_at_once_and_falls_slowly_in_each_direction() {
+        let sym = |xx, xy, yy| Sym2 { xx, xy, yy };
+        // Stiffer now in every direction: the current tensor.
+        assert!(close(
+            decayed(sym(1.0, 0.0, 1.0), sym(2.0, 0.5, 3.0)),
+            sym(2.0, 0.5, 3.0)
+        ));
+        // Stiff along x before, along y now: x keeps 0.99 of its old value, y the new one.
+        assert!(close(
+            decayed(sym(10.0, 0.0, 0.0), sym(0.0, 0.0, 5.0)),
+            sym(9.9, 0.0, 5.0)
+        ));
+        // A spring along 30° that let go: 0.99 of it, along the same direction.
+        let d = V2::new(30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let mut prev = Sym2::default();
+        prev.add(4.0, d);
+        let mut want = Sym2::default();
+        want.add(0.99 * 4.0, d);
+        assert!(close(decayed(prev, Sym2::default()), want));
+    }
+
+    #[test]
+    fn the_mass_tensor_inverts() {
+        let m = Sym2 {
+            xx: 3.0,
+            xy: 1.0,
+            yy: 2.0,
+        };
+        let v = V2::new(0.7, -1.3);
+        assert!((solve(m, mul(m, v)) - v).norm() < 1e-14);
     }
 }
