@@ -177,11 +177,11 @@ mod tests {
     use crate::dem::spec::BoundaryCondition;
 
     /// The table against the direct solution at `n` gaps spread (in ln h) over the fraction
-    /// [from, 1] of its range, to 1e-4 relative (absolute below the 1 Pa cut tolerance).
-    fn assert_matches_direct(law: &PairLaw, from: f64, n: usize) {
+    /// [from, to] of its range, to 1e-4 relative (absolute below the 1 Pa cut tolerance).
+    fn assert_matches_direct(law: &PairLaw, from: f64, to: f64, n: usize) {
         let t = PressureTable::build(law, 0.4e-9, 1e-6, 1.0);
         for k in 0..n {
-            let u = from + (1.0 - from) * (k as f64 / n as f64 + 0.0013);
+            let u = from + (to - from) * (k as f64 / n as f64 + 0.0013);
             let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(u);
             if h >= t.h_cut {
                 continue;
@@ -207,7 +207,7 @@ mod tests {
                     ddl: DdlPair::new(&f, 0.1206, 0.193, bc),
                     vdw,
                 };
-                assert_matches_direct(&law, 0.0, 200);
+                assert_matches_direct(&law, 0.0, 1.0, 200);
             }
         }
     }
@@ -220,7 +220,7 @@ mod tests {
             ddl: DdlPair::new(&f, 0.5, 0.5, BoundaryCondition::ConstantPotential),
             vdw: None,
         };
-        assert_matches_direct(&law, 0.99, 400);
+        assert_matches_direct(&law, 0.99, 1.0, 400);
     }
 
     /// A case proptest found: constant potential, σ = 0.0049 against 0.223 C/m², where the
@@ -235,17 +235,7 @@ mod tests {
         };
         let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
         let hs = law.ddl.switch_gap();
-        let from = (hs / 1.03 / 0.4e-9).ln() / (t.h_cut / 0.4e-9).ln();
-        let to = (hs * 1.03 / 0.4e-9).ln() / (t.h_cut / 0.4e-9).ln();
-        for k in 0..=600 {
-            let u = from + (to - from) * k as f64 / 600.0;
-            let h = 0.4e-9 * (t.h_cut / 0.4e-9).powf(u);
-            let direct = law.net(h);
-            let got = t.pressure(h);
-            assert!(
-                (got - direct).abs() <= 1e-4 * direct.abs().max(1.0),
-                "h={h}: {got} vs {direct}"
-            );
-        }
+        let at = |h: f64| (h / 0.4e-9).ln() / (t.h_cut / 0.4e-9).ln();
+        assert_matches_direct(&law, at(hs / 1.03), at(hs * 1.03), 600);
     }
 }
