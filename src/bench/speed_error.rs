@@ -226,8 +226,10 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
             s.solver.time_step_factor = dt
         }));
     }
-    rungs.push(with("scheme cundall".into(), &|s| {
-        s.solver.scheme = Scheme::Cundall
+    // Cundall damping at the factor it was measured best at (README).
+    rungs.push(with("scheme cundall, dt 0.35".into(), &|s| {
+        s.solver.scheme = Scheme::Cundall;
+        s.solver.time_step_factor = 0.35;
     }));
     rungs.push(with("theory model".into(), &|s| s.model = Model::Theory));
     rungs
