@@ -195,6 +195,14 @@ mod tests {
         }
     }
 
+    /// The double layer alone, constant potential, between charges σ1 and σ2 (C/m²).
+    fn ddl_only(f: &Fluid, s1: f64, s2: f64) -> PairLaw {
+        PairLaw {
+            ddl: DdlPair::new(f, s1, s2, BoundaryCondition::ConstantPotential),
+            vdw: None,
+        }
+    }
+
     #[test]
     fn table_matches_direct_solution() {
         let f = Fluid::new(1e-3, 1.0, 298.0, 80.0);
@@ -215,11 +223,7 @@ mod tests {
     /// A case proptest once found: the last nodes before the cut-off at 1 M, εr = 10.
     #[test]
     fn table_tail_at_high_salt_and_low_permittivity() {
-        let f = Fluid::new(1.0, 1.0, 273.0, 10.0);
-        let law = PairLaw {
-            ddl: DdlPair::new(&f, 0.5, 0.5, BoundaryCondition::ConstantPotential),
-            vdw: None,
-        };
+        let law = ddl_only(&Fluid::new(1.0, 1.0, 273.0, 10.0), 0.5, 0.5);
         assert_matches_direct(&law, 0.99, 1.0, 400);
     }
 
@@ -228,11 +232,7 @@ mod tests {
     /// beside the peak and cost 1.9e-4 there; the peak is sampled densely on both sides.
     #[test]
     fn table_keeps_the_switch_gap_maximum() {
-        let f = Fluid::new(0.2047, 2.0, 328.2, 38.97);
-        let law = PairLaw {
-            ddl: DdlPair::new(&f, 0.00485, 0.2229, BoundaryCondition::ConstantPotential),
-            vdw: None,
-        };
+        let law = ddl_only(&Fluid::new(0.2047, 2.0, 328.2, 38.97), 0.00485, 0.2229);
         let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
         let hs = law.ddl.switch_gap();
         let at = |h: f64| (h / 0.4e-9).ln() / (t.h_cut / 0.4e-9).ln();

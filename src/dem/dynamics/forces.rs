@@ -209,6 +209,19 @@ impl Sym2 {
             yy: self.yy + o.yy,
         }
     }
+
+    /// self·v.
+    #[inline]
+    pub fn times(self, v: V2) -> V2 {
+        V2::new(self.xx * v.x + self.xy * v.y, self.xy * v.x + self.yy * v.y)
+    }
+
+    /// self⁻¹·v, for a positive definite self.
+    #[inline]
+    pub fn solve(self, v: V2) -> V2 {
+        let det = self.xx * self.yy - self.xy * self.xy;
+        V2::new(self.yy * v.x - self.xy * v.y, self.xx * v.y - self.xy * v.x) / det
+    }
 }
 
 /// The force that body i's strips apply to one of its neighbours, summed over the strips.

@@ -67,17 +67,6 @@ const FIRE_DT_MAX: f64 = 2.0;
 /// step of 0.02, 2500 times slower in displacement per step, and stages stalled there.
 const FIRE_DT_MIN: f64 = 1.0;
 
-/// m·v for a symmetric 2×2 m.
-fn mul(m: Sym2, v: V2) -> V2 {
-    V2::new(m.xx * v.x + m.xy * v.y, m.xy * v.x + m.yy * v.y)
-}
-
-/// m⁻¹·v for a symmetric positive definite 2×2 m.
-fn solve(m: Sym2, v: V2) -> V2 {
-    let det = m.xx * m.yy - m.xy * m.xy;
-    V2::new(m.yy * v.x - m.xy * v.y, m.xx * v.y - m.xy * v.x) / det
-}
-
 /// The effective stiffness tensor: the current one plus the positive part of the previous one
 /// decayed by [`STIFF_DECAY`] minus it, so stiffness rises at once and falls slowly in every
 /// direction.
@@ -272,12 +261,12 @@ impl Integrator {
                 let old = self.mass_tensor(self.ktt[i]);
                 self.ktt[i] = decayed(self.ktt[i], forces.stiff_t[i]);
                 let m = self.mass_tensor(self.ktt[i]);
-                let p = mul(old, v);
-                let v_p = solve(m, p);
-                if p.dot(&v_p) < v.dot(&mul(m, v)) {
+                let p = old.times(v);
+                let v_p = m.solve(p);
+                if p.dot(&v_p) < v.dot(&m.times(v)) {
                     v = v_p;
                 }
-                v += solve(m, V2::new(self.damp(f.x, v.x), self.damp(f.y, v.y))) * dt;
+                v += m.solve(V2::new(self.damp(f.x, v.x), self.damp(f.y, v.y))) * dt;
             } else {
                 if self.kt[i] > kt0 && kt0 > 0.0 {
                     v *= kt0.max(self.stiff_floor) / self.kt[i].max(self.stiff_floor);
@@ -356,6 +345,6 @@ mod tests {
             yy: 2.0,
         };
         let v = V2::new(0.7, -1.3);
-        assert!((solve(m, mul(m, v)) - v).norm() < 1e-14);
+        assert!((m.solve(m.times(v)) - v).norm() < 1e-14);
     }
 }
