@@ -6,7 +6,7 @@ use claydem::dem::dynamics::{Bodies, Cell, ForceField, Forces, Interactions};
 use claydem::dem::geometry::segment::{cross, V2};
 use claydem::dem::mineral::MineralKind;
 use claydem::dem::pairs::{Materials, PairTables};
-use claydem::dem::spec::{BoundaryCondition, Fabric, JobSpec, Model};
+use claydem::dem::spec::{BoundaryCondition, Fabric, JobSpec, Model, Scheme};
 use claydem::dem::{self, JobResult};
 
 const M: MineralKind = MineralKind::Montmorillonite;
@@ -133,32 +133,41 @@ fn stack_spec(vdw: bool, bc: BoundaryCondition) -> JobSpec {
     s
 }
 
+/// Check 2: a parallel stack of 20 montmorillonite plates follows the theory curve of the same
+/// spec within 2 % in e from 20 kPa, under the default relaxation (Cundall damping) in every
+/// case, and under FIRE for the flexible plates.
 #[test]
 fn parallel_stack_reproduces_theory() {
+    let mut cases = Vec::new();
     for vdw in [false, true] {
         for bc in [
             BoundaryCondition::ConstantPotential,
             BoundaryCondition::ConstantCharge,
         ] {
-            let s = stack_spec(vdw, bc);
-            let d = run(&s);
-            let mut ts = s.clone();
-            ts.model = Model::Theory;
-            let t = run(&ts);
-            for (p, q) in d.curve.iter().zip(&t.curve) {
-                assert!(p.converged, "{vdw} {bc:?} {p:?}");
-                if p.stress_kpa < 20.0 {
-                    continue;
-                }
-                let rel = (p.void_ratio - q.void_ratio).abs() / q.void_ratio;
-                assert!(
-                    rel < 0.02,
-                    "vdw={vdw} {bc:?} σ={}: DEM e={} theory e={}",
-                    p.stress_kpa,
-                    p.void_ratio,
-                    q.void_ratio
-                );
+            cases.push((stack_spec(vdw, bc), format!("{vdw} {bc:?}")));
+        }
+    }
+    let mut fire = stack_spec(false, BoundaryCondition::ConstantPotential);
+    fire.solver.scheme = Scheme::Fire;
+    cases.push((fire, "fire, flexible".into()));
+    for (s, name) in cases {
+        let d = run(&s);
+        let mut ts = s.clone();
+        ts.model = Model::Theory;
+        let t = run(&ts);
+        for (p, q) in d.curve.iter().zip(&t.curve) {
+            assert!(p.converged, "{name} {p:?}");
+            if p.stress_kpa < 20.0 {
+                continue;
             }
+            let rel = (p.void_ratio - q.void_ratio).abs() / q.void_ratio;
+            assert!(
+                rel < 0.02,
+                "{name} σ={}: DEM e={} theory e={}",
+                p.stress_kpa,
+                p.void_ratio,
+                q.void_ratio
+            );
         }
     }
 }
@@ -166,8 +175,9 @@ fn parallel_stack_reproduces_theory() {
 /// Check 5 for fraction 0: a random kaolinite fabric (30 plates, seed 1, every other field at
 /// its default) reaches the equilibrium criteria of physics.md §6 at every one of the 13
 /// default stages within the default budget; e falls on every loading stage and rises on every
-/// unloading stage. (Seeds 3 and 4 still miss one late unloading stage each; montmorillonite
-/// fabrics do not converge yet; see the README.)
+/// unloading stage; no contact overlaps a tenth of its thinner plate, even while the loose
+/// sample seats in the first stage. (Seed 2 still misses one unloading stage;
+/// montmorillonite fabrics do not converge at every stage yet; see the README.)
 #[test]
 fn a_random_kaolinite_fabric_converges_at_every_stage() {
     let mut s = JobSpec::default();

@@ -84,6 +84,20 @@ fn canonical_form_ignores_explicit_defaults() {
     let named = JobSpec::parse(r#"{"name": "my run"}"#).unwrap();
     assert_eq!(a.canonical_hash(), named.canonical_hash());
     assert_ne!(a.canonical_hash(), c.canonical_hash());
+    // The time-step factor left out is the scheme's own.
+    let hash = |t: &str| JobSpec::parse(t).unwrap().canonical_hash();
+    assert_eq!(
+        a.canonical_hash(),
+        hash(r#"{"solver": {"scheme": "cundall", "time_step_factor": 0.35}}"#)
+    );
+    assert_eq!(
+        hash(r#"{"solver": {"scheme": "fire"}}"#),
+        hash(r#"{"solver": {"scheme": "fire", "time_step_factor": 0.2}}"#)
+    );
+    assert_ne!(
+        hash(r#"{"solver": {"scheme": "fire"}}"#),
+        hash(r#"{"solver": {"scheme": "fire", "time_step_factor": 0.35}}"#)
+    );
 }
 
 #[test]

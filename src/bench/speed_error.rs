@@ -223,13 +223,12 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
     }
     for dt in [0.1, 0.3] {
         rungs.push(with(format!("time-step factor {dt}"), &|s| {
-            s.solver.time_step_factor = dt
+            s.solver.time_step_factor = Some(dt)
         }));
     }
-    // Cundall damping at the factor it was measured best at (README).
-    rungs.push(with("scheme cundall, dt 0.35".into(), &|s| {
-        s.solver.scheme = Scheme::Cundall;
-        s.solver.time_step_factor = 0.35;
+    // The other relaxation scheme, at its own default time-step factor.
+    rungs.push(with("scheme fire".into(), &|s| {
+        s.solver.scheme = Scheme::Fire
     }));
     rungs.push(with("theory model".into(), &|s| s.model = Model::Theory));
     rungs

@@ -104,7 +104,7 @@ impl Scene {
         let integrator = Integrator::new(
             spec.solver.scheme,
             spec.solver.damping,
-            spec.solver.time_step_factor,
+            spec.solver.time_step_factor(),
             0.25 * ff.skin,
             k_n * 1e-9,
             t_min,
@@ -186,8 +186,13 @@ impl Scene {
         self.ff.dt = self.integrator.dt();
         self.evaluate();
         let load = stress.map(|s| s * self.cell.width);
-        self.integrator
-            .step(&mut self.bodies, &mut self.cell, &self.forces, load);
+        self.integrator.step(
+            &mut self.bodies,
+            &mut self.cell,
+            &self.forces,
+            &self.bonds,
+            load,
+        );
     }
 
     /// Unbalanced-force ratio: Σ|F_i| (and the platen's) over Σ of interaction magnitudes.

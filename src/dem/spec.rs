@@ -70,10 +70,22 @@ pub enum LateralBoundary {
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
     /// FIRE (Bitzek et al. 2006) on top of local damping.
-    #[default]
     Fire,
-    /// Plain Cundall local non-viscous damping.
+    /// Cundall local non-viscous damping, with a mass tensor per body and one mass matrix per
+    /// flexible plate.
+    #[default]
     Cundall,
+}
+
+impl Scheme {
+    /// The time-step factor each scheme was measured best at (README): Cundall damping at 0.35,
+    /// FIRE, whose own step grows to twice the base step, at 0.2.
+    pub fn default_time_step_factor(self) -> f64 {
+        match self {
+            Scheme::Cundall => 0.35,
+            Scheme::Fire => 0.2,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -203,8 +215,10 @@ pub struct SolverSpec {
     pub tolerance: f64,
     /// Step budget per stage; a stage that hits it is reported as not converged.
     pub max_steps_per_stage: u64,
-    /// Safety factor on the critical time step.
-    pub time_step_factor: f64,
+    /// Safety factor on the critical time step; `None` uses the scheme's own
+    /// ([`Scheme::default_time_step_factor`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_step_factor: Option<f64>,
     /// Strips per plate face; `None` uses the rule of physics.md §5 (≤ min(0.25/K, L/20)).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub strips_per_face: Option<u32>,
@@ -220,16 +234,24 @@ pub struct SolverSpec {
 impl Default for SolverSpec {
     fn default() -> Self {
         Self {
-            scheme: Scheme::Fire,
+            scheme: Scheme::Cundall,
             damping: 0.7,
             tolerance: 1e-4,
             max_steps_per_stage: 20_000,
-            time_step_factor: 0.2,
+            time_step_factor: None,
             strips_per_face: None,
             friction_coefficient: 0.3,
             max_overlap_ratio: 0.02,
             threads: None,
         }
+    }
+}
+
+impl SolverSpec {
+    /// The time-step factor in force: the spec's, or the scheme's default.
+    pub fn time_step_factor(&self) -> f64 {
+        self.time_step_factor
+            .unwrap_or_else(|| self.scheme.default_time_step_factor())
     }
 }
 
@@ -481,13 +503,9 @@ impl JobSpec {
             1,
             1_000_000_000,
         )?;
-        range(
-            "/solver/time_step_factor",
-            v.time_step_factor,
-            1e-3,
-            1.0,
-            "",
-        )?;
+        if let Some(f) = v.time_step_factor {
+            range("/solver/time_step_factor", f, 1e-3, 1.0, "")?;
+        }
         if let Some(n) = v.strips_per_face {
             count("/solver/strips_per_face", n as u64, 1, 1000)?;
         }
@@ -515,6 +533,7 @@ impl JobSpec {
     /// computation serialize identically (used as the cache key).
     pub fn canonical(&self) -> JobSpec {
         let mut c = self.clone();
+        c.solver.time_step_factor = Some(c.solver.time_step_factor());
         for (m, d) in [
             (
                 &mut c.minerals.montmorillonite,

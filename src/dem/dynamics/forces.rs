@@ -286,7 +286,8 @@ enum Target {
 pub struct Forces {
     pub force: Vec<V2>,
     pub torque: Vec<f64>,
-    /// Translational stiffness acting on each body, N/m² (for mass scaling).
+    /// Translational stiffness acting on each body from outside its plate, N/m² (for mass
+    /// scaling; the integrator adds the joints of flexible plates itself).
     pub stiff: Vec<f64>,
     /// The same as a tensor, Σ k d dᵀ over the springs' directions, N/m².
     pub stiff_t: Vec<Sym2>,
@@ -307,6 +308,9 @@ pub struct Forces {
     pub min_gap: Vec<f64>,
     /// Smallest gap between the top platen and any plate end, m (for the platen's step cap).
     pub top_gap: f64,
+    /// Per bond: the joint force on its first segment, at its joint end (N/m; the second
+    /// segment gets the opposite), and the bending moment on the first segment (N·m/m).
+    pub bond_force: Vec<(V2, f64)>,
     /// Strip-ray evaluations and pair checks of this evaluation.
     pub pair_evaluations: u64,
     outs: Vec<BodyOut>,
@@ -447,6 +451,7 @@ impl Forces {
         for c in self.contacts.iter().filter(|c| c.n > 0) {
             self.max_overlap_ratio = self.max_overlap_ratio.max(c.overlap_ratio);
         }
+        self.bond_force.clear();
         for b in bonds {
             let (a, c) = (b.a as usize, b.b as usize);
             let (sa, sc) = (self.segs[a], self.segs[c]);
@@ -455,19 +460,14 @@ impl Forces {
             let pa = sa.center + lever_a;
             let pc = sc.center + lever_c;
             let f = (pc - pa) * b.k_axial;
+            let m = b.k_bend * wrap_angle(bodies.angle[c] - bodies.angle[a]);
+            self.bond_force.push((f, m));
             self.force[a] += f;
             self.force[c] -= f;
             self.torque[a] += cross(lever_a, f);
             self.torque[c] -= cross(lever_c, f);
-            let dth = wrap_angle(bodies.angle[c] - bodies.angle[a]);
-            let m = b.k_bend * dth;
             self.torque[a] += m;
             self.torque[c] -= m;
-            for (k, half) in [(a, sa.half_len), (c, sc.half_len)] {
-                self.stiff[k] += b.k_axial;
-                self.stiff_t[k].add_iso(b.k_axial);
-                self.rot_stiff[k] += b.k_bend + b.k_axial * half * half;
-            }
         }
         self.pair_evaluations = evals + inter.pairs.len() as u64;
     }

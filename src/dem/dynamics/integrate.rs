@@ -7,12 +7,16 @@
 //! next to thick kaolinite then cost nothing extra. Under Cundall damping K_i is the 2×2 tensor
 //! Σ k d dᵀ of the springs on body i, so the mass differs by direction: a plate held across its
 //! faces by the double layer but free along its length moves along it at the pace of what holds
-//! it there. FIRE uses the scalar Σ k. The rotational inertia comes from the scalar
+//! it there; and the segments of a flexible plate share one block-tridiagonal mass matrix in
+//! which the joints weigh only on the motions that open or bend them (see [`super::chain`]).
+//! FIRE uses the scalar Σ k, joints included. The rotational inertia comes from the scalar
 //! Σ k |lever|².
 
-use super::bodies::{Bodies, Cell};
+use super::bodies::{Bodies, Bond, Cell};
+use super::chain::{BlockTri, M3, V3};
 use super::forces::{Forces, Sym2};
 use crate::dem::geometry::segment::V2;
+use crate::dem::pairs::H_MIN;
 use crate::dem::spec::Scheme;
 
 /// Integrator settings and the FIRE state.
@@ -26,12 +30,12 @@ pub struct Integrator {
     /// Largest displacement of any point of a body (or the platen) per step, m: a quarter of
     /// the neighbour-list skin, so no pair can come into range unseen within one step. Within
     /// that bound a body moves at most [`GAP_CAP`] of its smallest surface gap per step (but at
-    /// least [`MIN_CAP`] of its thickness): it can never tunnel through a neighbour, and it
-    /// slows down before it meets a stiff contact, while a plate far from everything moves
-    /// freely.
+    /// least [`cap_floor`]): it can never tunnel through a neighbour, it slows down before it
+    /// meets a stiff contact, it can slide and roll along the contacts it has, while a plate far
+    /// from everything moves freely.
     pub cap: f64,
-    /// Smallest per-step move of the platen, m: [`MIN_CAP`] of the thinnest plate.
-    pub platen_min_cap: f64,
+    /// Thickness of the thinnest plate, m (the platen's caps are fractions of it).
+    pub t_min: f64,
     /// Stiffness floor for bodies with no interaction, N/m².
     pub stiff_floor: f64,
     /// Apply damping at all (off for the energy-conservation check).
@@ -46,13 +50,42 @@ pub struct Integrator {
     ktt: Vec<Sym2>,
     kr: Vec<f64>,
     ktop: f64,
+    /// Each body's stiffness with the joints of its plate added (the scalar masses).
+    k_all: Vec<f64>,
+    kr_all: Vec<f64>,
+    /// Flexible plates as (first body, segments, first bond), and the mass matrix of each from
+    /// the last step (Cundall damping).
+    chains: Vec<(usize, usize, usize)>,
+    in_chain: Vec<bool>,
+    chain_mass: Vec<BlockTri>,
+    next_mass: BlockTri,
+    chain_v: Vec<V3>,
+    chain_r: Vec<V3>,
 }
 
 /// Fraction of a body's smallest surface gap it may move in one step: one half, the most at which
 /// two bodies moving towards each other still cannot pass through each other in one step.
 const GAP_CAP: f64 = 0.5;
-/// Smallest per-step displacement cap, as a fraction of the body's thickness.
+/// Smallest per-step displacement cap of a body in contact, as a fraction of its thickness
+/// (physics.md §6: less than a tenth of a plate per step).
 const MIN_CAP: f64 = 0.1;
+/// The floor of a body's per-step cap, m, when its smallest surface gap is `gap`: a tenth of its
+/// thickness ([`MIN_CAP`]) once it touches something, so it can slide and roll along its
+/// contacts; while it touches nothing, no more than the floor gap h_min of physics.md §5, where
+/// contact takes over from the double layer, so a body that closes its last gap in one step
+/// overshoots into the contact by at most h_min. With a tenth of the thickness there too, thick
+/// kaolinite plates (51 nm) of a loose first stage flew into each other at 5 nm a step and
+/// overlapped by 11 % of their thickness within four steps. Plates thinner than 4 nm (single
+/// montmorillonite layers) are not affected.
+#[inline]
+fn cap_floor(gap: f64, thick: f64) -> f64 {
+    let floor = MIN_CAP * thick;
+    if gap > 0.0 {
+        floor.min(H_MIN)
+    } else {
+        floor
+    }
+}
 
 /// Per-step decay of the effective stiffness.
 const STIFF_DECAY: f64 = 0.99;
@@ -117,7 +150,7 @@ impl Integrator {
             alpha,
             factor,
             cap,
-            platen_min_cap: MIN_CAP * t_min,
+            t_min,
             stiff_floor,
             damped: true,
             fire_dt: 1.0,
@@ -127,6 +160,14 @@ impl Integrator {
             ktt: Vec::new(),
             kr: Vec::new(),
             ktop: 0.0,
+            k_all: Vec::new(),
+            kr_all: Vec::new(),
+            chains: Vec::new(),
+            in_chain: Vec::new(),
+            chain_mass: Vec::new(),
+            next_mass: BlockTri::default(),
+            chain_v: Vec::new(),
+            chain_r: Vec::new(),
         }
     }
 
@@ -174,6 +215,27 @@ impl Integrator {
         }
     }
 
+    /// Find the flexible plates: runs of bodies joined by consecutive bonds.
+    fn find_chains(&mut self, n: usize, bonds: &[Bond]) {
+        self.chains.clear();
+        self.in_chain.clear();
+        self.in_chain.resize(n, false);
+        let mut q = 0;
+        while q < bonds.len() {
+            let (first, b0) = (bonds[q].a as usize, q);
+            while q + 1 < bonds.len() && bonds[q + 1].a == bonds[q].b {
+                q += 1;
+            }
+            let len = bonds[q].b as usize - first + 1;
+            self.chains.push((first, len, b0));
+            self.in_chain[first..first + len].fill(true);
+            q += 1;
+        }
+        self.chain_mass.clear();
+        self.chain_mass
+            .resize(self.chains.len(), BlockTri::default());
+    }
+
     /// Advance one step. `top_load` is the downward force on the top platen (σ·width, N/m),
     /// or None to hold the platen fixed.
     pub fn step(
@@ -181,6 +243,7 @@ impl Integrator {
         bodies: &mut Bodies,
         cell: &mut Cell,
         forces: &Forces,
+        bonds: &[Bond],
         top_load: Option<f64>,
     ) {
         let n = bodies.len();
@@ -233,15 +296,42 @@ impl Integrator {
             }
         }
         let dt = self.dt();
+        if self.in_chain.len() != n {
+            self.find_chains(n, bonds);
+        }
         self.ktt.resize(n, Sym2::default());
         self.kt.resize(n, 0.0);
         self.kr.resize(n, 0.0);
+        let cundall = self.scheme == Scheme::Cundall;
+        self.k_all.clear();
+        self.kr_all.clear();
+        if !cundall {
+            self.k_all.extend_from_slice(&forces.stiff);
+            self.kr_all.extend_from_slice(&forces.rot_stiff);
+            for b in bonds {
+                for k in [b.a as usize, b.b as usize] {
+                    let half = bodies.half_len[k];
+                    self.k_all[k] += b.k_axial;
+                    self.kr_all[k] += b.k_bend + b.k_axial * half * half;
+                }
+            }
+        }
         for i in 0..n {
             // A body whose mass rises keeps its momentum, not its velocity: mass scaling must
-            // not inject kinetic energy.
+            // not inject kinetic energy. Under Cundall damping the stiffness memories hold what
+            // acts on a segment from outside its plate (the joints enter each plate's mass
+            // matrix in `chain_step`); under FIRE the joints enter the scalar masses.
+            let (k_now, kr_now) = if cundall {
+                (forces.stiff[i], forces.rot_stiff[i])
+            } else {
+                (self.k_all[i], self.kr_all[i])
+            };
             let (kt0, kr0) = (self.kt[i], self.kr[i]);
-            self.kt[i] = forces.stiff[i].max(STIFF_DECAY * kt0);
-            self.kr[i] = forces.rot_stiff[i].max(STIFF_DECAY * kr0);
+            self.kt[i] = k_now.max(STIFF_DECAY * kt0);
+            self.kr[i] = kr_now.max(STIFF_DECAY * kr0);
+            if cundall && self.in_chain[i] {
+                continue;
+            }
             if self.kr[i] > kr0 && kr0 > 0.0 {
                 bodies.omega[i] *= kr0 / self.kr[i];
             }
@@ -257,7 +347,7 @@ impl Integrator {
             // keeps the scalar mass (the tensor was measured with Cundall damping only).
             let mut v = bodies.vel[i];
             let f = forces.force[i];
-            if self.scheme == Scheme::Cundall {
+            if cundall {
                 let old = self.mass_tensor(self.ktt[i]);
                 self.ktt[i] = decayed(self.ktt[i], forces.stiff_t[i]);
                 let m = self.mass_tensor(self.ktt[i]);
@@ -273,21 +363,13 @@ impl Integrator {
                 }
                 v += f / self.mass(self.kt[i]) * dt;
             }
-            let mut w =
-                bodies.omega[i] + self.damp(forces.torque[i], bodies.omega[i]) / inertia * dt;
-            let reach = v.norm() * dt + w.abs() * bodies.half_len[i] * dt;
-            let cap = self
-                .cap
-                .min((GAP_CAP * forces.min_gap[i]).max(MIN_CAP * bodies.thick[i]));
-            if reach > cap {
-                let s = cap / reach;
-                v *= s;
-                w *= s;
+            let w = bodies.omega[i] + self.damp(forces.torque[i], bodies.omega[i]) / inertia * dt;
+            self.advance(i, v, w, bodies, forces, dt);
+        }
+        if cundall {
+            for c in 0..self.chains.len() {
+                self.chain_step(c, bodies, forces, bonds, dt);
             }
-            bodies.vel[i] = v;
-            bodies.omega[i] = w;
-            bodies.pos[i] += v * dt;
-            bodies.angle[i] += w * dt;
         }
         if let Some(f) = top_net {
             let k0 = self.ktop;
@@ -299,11 +381,140 @@ impl Integrator {
             let mut v = cell.top_vel + self.damp(f, cell.top_vel) / m * dt;
             let cap = self
                 .cap
-                .min((GAP_CAP * forces.top_gap).max(self.platen_min_cap));
+                .min((GAP_CAP * forces.top_gap).max(cap_floor(forces.top_gap, self.t_min)));
             v = v.clamp(-cap / dt, cap / dt);
             cell.top_vel = v;
             cell.top += v * dt;
         }
+    }
+
+    /// Cap a body's move at what its surroundings allow, then move it.
+    fn advance(&self, i: usize, v: V2, w: f64, bodies: &mut Bodies, forces: &Forces, dt: f64) {
+        let s = self.cap_scale(i, v, w, bodies, forces, dt);
+        self.move_body(i, v * s, w * s, bodies, dt);
+    }
+
+    /// The factor (≤ 1) that brings body i's move within its cap.
+    fn cap_scale(&self, i: usize, v: V2, w: f64, bodies: &Bodies, forces: &Forces, dt: f64) -> f64 {
+        let reach = v.norm() * dt + w.abs() * bodies.half_len[i] * dt;
+        let cap = self
+            .cap
+            .min((GAP_CAP * forces.min_gap[i]).max(cap_floor(forces.min_gap[i], bodies.thick[i])));
+        if reach > cap {
+            cap / reach
+        } else {
+            1.0
+        }
+    }
+
+    fn move_body(&self, i: usize, v: V2, w: f64, bodies: &mut Bodies, dt: f64) {
+        bodies.vel[i] = v;
+        bodies.omega[i] = w;
+        bodies.pos[i] += v * dt;
+        bodies.angle[i] += w * dt;
+    }
+
+    /// One Cundall-damped step of flexible plate `c`: its segments' mass matrix is the
+    /// outside stiffness of each (tensor and rotation, with their memories) plus the joints'
+    /// stiffness as a matrix, all times (Δt/2f)².
+    fn chain_step(
+        &mut self,
+        c: usize,
+        bodies: &mut Bodies,
+        forces: &Forces,
+        bonds: &[Bond],
+        dt: f64,
+    ) {
+        let (first, len, b0) = self.chains[c];
+        let c2 = (0.5 / self.factor).powi(2);
+        let fl = self.stiff_floor;
+        let ell = bodies.half_len[first];
+        let seg = first..first + len;
+        for i in seg.clone() {
+            self.ktt[i] = decayed(self.ktt[i], forces.stiff_t[i]);
+        }
+        let mut m = std::mem::take(&mut self.next_mass);
+        m.reset(seg.clone().map(|i| {
+            let k = self.ktt[i];
+            let a2 = bodies.half_len[i].powi(2) / 3.0;
+            let rot = self.kr[i].max(self.kt[i].max(fl) * a2) / (ell * ell);
+            M3::new(k.xx + fl, k.xy, 0.0, k.xy, k.yy + fl, 0.0, 0.0, 0.0, rot) * c2
+        }));
+        let axis = |i: usize| V2::new(bodies.angle[i].cos(), bodies.angle[i].sin());
+        for (q, b) in bonds[b0..b0 + len - 1].iter().enumerate() {
+            let (a, e) = (b.a as usize, b.b as usize);
+            let la = axis(a) * bodies.half_len[a];
+            let lc = -axis(e) * bodies.half_len[e];
+            m.add_joint(q, b.k_axial * c2, la, lc, b.k_bend * c2, ell);
+        }
+        if m.factor() {
+            let (mut v, mut r) = (
+                std::mem::take(&mut self.chain_v),
+                std::mem::take(&mut self.chain_r),
+            );
+            v.clear();
+            v.extend(
+                seg.clone()
+                    .map(|i| V3::new(bodies.vel[i].x, bodies.vel[i].y, ell * bodies.omega[i])),
+            );
+            r.clear();
+            r.resize(2 * len, V3::zeros());
+            let (p, x) = r.split_at_mut(len);
+            // Keep the momentum or the velocity, whichever carries less kinetic energy.
+            let old = &self.chain_mass[c];
+            if old.len() == len {
+                old.times(&v, p);
+                x.copy_from_slice(p);
+                m.solve(x);
+                let ke_p: f64 = p.iter().zip(x.iter()).map(|(a, b)| a.dot(b)).sum();
+                m.times(&v, p);
+                let ke_v: f64 = p.iter().zip(v.iter()).map(|(a, b)| a.dot(b)).sum();
+                if ke_p < ke_v {
+                    v.copy_from_slice(x);
+                }
+            }
+            // Cundall damping in the coordinates where the mass is the identity (M = L Lᵀ:
+            // velocities Lᵀv, forces L⁻¹F), per component as for a lone body. There it always
+            // removes energy, and it is no larger than the force each component feels, so it
+            // cannot drive the plate as a whole, which the joints' stiffness does not weigh
+            // down. (Per segment on F itself it would not sum to zero over the plate as the
+            // joint forces do.)
+            for (k, i) in seg.clone().enumerate() {
+                let f = forces.force[i];
+                p[k] = V3::new(f.x, f.y, forces.torque[i] / ell);
+            }
+            m.lower_solve(p);
+            m.upper_times(&mut v);
+            for (vk, fk) in v.iter_mut().zip(p.iter()) {
+                *vk += V3::new(
+                    self.damp(fk.x, vk.x),
+                    self.damp(fk.y, vk.y),
+                    self.damp(fk.z, vk.z),
+                ) * dt;
+            }
+            m.upper_solve(&mut v);
+            // One cap for the whole plate, the tightest of its segments': capping one segment
+            // alone would open its joints.
+            let mut scale: f64 = 1.0;
+            for (k, i) in seg.clone().enumerate() {
+                let vk = v[k];
+                scale = scale.min(self.cap_scale(
+                    i,
+                    V2::new(vk.x, vk.y),
+                    vk.z / ell,
+                    bodies,
+                    forces,
+                    dt,
+                ));
+            }
+            for (k, i) in seg.enumerate() {
+                let vk = v[k] * scale;
+                self.move_body(i, V2::new(vk.x, vk.y), vk.z / ell, bodies, dt);
+            }
+            self.chain_v = v;
+            self.chain_r = r;
+        }
+        self.next_mass = std::mem::replace(&mut self.chain_mass[c], m);
     }
 }
 

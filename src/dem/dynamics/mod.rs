@@ -1,6 +1,7 @@
 //! Bodies, the interaction loop and the quasi-static integrator.
 
 pub mod bodies;
+pub mod chain;
 pub mod contact;
 pub mod forces;
 pub mod integrate;
