@@ -117,6 +117,68 @@ fn inclined_plates_obey_newtons_third_law() {
     assert!(f.torque[1].abs() > 0.0);
 }
 
+/// Part of check 3, where the strip rule is exactly the gradient of the strip energy: a
+/// face-to-face stack of six rigid kaolinite plates, periodic, each displaced across its faces,
+/// released with damping and friction off (fixed masses, leapfrog, platens held). Over
+/// 10 000 steps the total energy (kinetic + double-layer strips + platen images + contacts)
+/// stays within 1e-3 of its start, and its mean over the last tenth of the run differs from
+/// the mean over the first tenth by less than 1e-3 of the largest kinetic energy: energy moves
+/// between the parts but none appears or vanishes. A strip force that were not −∇ of its
+/// energy (half of it from each side, P against the tabulated W), or a leapfrog kick out of
+/// step with its drift, breaks both bounds.
+///
+/// Not covered: inclined plates. The strip rule pushes along the casting face's normal and
+/// weighs partly covered strips by their cover without the force that the cover's change
+/// implies, so it is not conservative once plates tilt (issue 3 keeps check 3 open for random
+/// fabrics).
+#[test]
+fn a_released_parallel_stack_keeps_its_energy() {
+    use claydem::dem::dynamics::energy::FreeFlight;
+    use claydem::dem::oedometer::Scene;
+    let mut spec = JobSpec::default();
+    spec.model = Model::Dem;
+    spec.mixture.montmorillonite_fraction = 0.0;
+    spec.sample.fabric = Fabric::Parallel;
+    spec.sample.particles = 6;
+    spec.van_der_waals = false;
+    spec.solver.friction_coefficient = 0.0;
+    let (mut sc, _) = Scene::build(&spec).expect("scene");
+    sc.set_stage(spec.loading.stages_kpa[0] * 1e3);
+    for i in 0..sc.bodies.len() {
+        sc.bodies.pos[i].y += [-2e-9, 1e-9, 2e-9, -1e-9, 0.5e-9, -1.5e-9][i];
+    }
+    sc.forces.track_energy = true;
+    sc.evaluate();
+    let mut flight = FreeFlight::new(&sc.bodies, &sc.forces, &sc.bonds, 0.2, 4.0 * sc.ff.k_n);
+    let steps = 10_000;
+    let mut energy = Vec::with_capacity(steps);
+    let mut kinetic_max: f64 = 0.0;
+    for k in 0..steps {
+        if k > 0 {
+            sc.evaluate();
+        }
+        let potential = sc.forces.potential;
+        flight.step(&mut sc.bodies, &sc.forces);
+        let kinetic = flight.kinetic(&sc.bodies);
+        kinetic_max = kinetic_max.max(kinetic);
+        energy.push(potential + kinetic);
+    }
+    let e0 = energy[0];
+    let worst = energy.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max);
+    let w = steps / 10;
+    let mean = |e: &[f64]| e.iter().sum::<f64>() / e.len() as f64;
+    let drift = (mean(&energy[steps - w..]) - mean(&energy[..w])).abs();
+    assert!(
+        kinetic_max > 1e-3 * e0,
+        "the plates must move: {kinetic_max} of {e0}"
+    );
+    assert!(worst < 1e-3 * e0, "energy wandered {worst} from {e0}");
+    assert!(
+        drift < 1e-3 * kinetic_max,
+        "energy drifted {drift} (kinetic up to {kinetic_max})"
+    );
+}
+
 fn stack_spec(vdw: bool, bc: BoundaryCondition) -> JobSpec {
     let mut s = JobSpec::default();
     // Flexible plates (the default, 4 segments) in one case, rigid plates in the others to keep

@@ -45,6 +45,8 @@ pub struct PressureTable {
     p: Vec<f64>,
     /// dP/d(ln h) at the nodes, Pa.
     m: Vec<f64>,
+    /// Interaction energy per unit area at the nodes, W(h) = ∫_h^h_cut P dh', J/m².
+    w: Vec<f64>,
     /// Floor gap: pressures below it are evaluated at h_min, m.
     pub h_min: f64,
     /// Cut-off gap: beyond it the pressure is taken as zero, m.
@@ -102,18 +104,41 @@ impl PressureTable {
         }
         let max_pressure = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let max_attraction = p.iter().map(|x| -x).fold(0.0, f64::max);
-        PressureTable {
+        let mut table = PressureTable {
             x0,
             inv_dx: 1.0 / dx,
             dx,
             p,
             m,
+            w: Vec::new(),
             h_min,
             h_cut,
             max_stiffness,
             max_pressure,
             max_attraction,
+        };
+        table.w = table.energy_nodes(cut_node.expect("loop sets it"));
+        table
+    }
+
+    /// W at every node, integrating the interpolant itself (one Gauss–Kronrod panel per
+    /// interval in ln h, where it is a cubic times e^x), so −dW/dh is the P that `eval`
+    /// returns and the strip forces are the gradient of the energy `energy` reports.
+    fn energy_nodes(&self, cut: usize) -> Vec<f64> {
+        let mut w = vec![0.0; self.p.len()];
+        for i in (0..cut).rev() {
+            w[i] = w[i + 1] + self.interval_integral(i, 0.0);
         }
+        w
+    }
+
+    /// ∫ P dh over interval i from s (fraction of the interval in ln h) to its end, J/m².
+    fn interval_integral(&self, i: usize, s: f64) -> f64 {
+        let mut f = |u: f64| {
+            let h = (self.x0 + (i as f64 + u) * self.dx).exp();
+            self.eval(h).0 * h * self.dx
+        };
+        crate::dem::numeric::gk15(&mut f, s, 1.0).0
     }
 
     /// Number of nodes.
@@ -161,6 +186,20 @@ impl PressureTable {
             + (-6.0 * s2 + 6.0 * s) * p1
             + (3.0 * s2 - 2.0 * s) * m1;
         (value, dvds * self.inv_dx / h)
+    }
+
+    /// Interaction energy per unit area W(h) = ∫_h^h_cut P dh', J/m²: zero beyond the cut-off,
+    /// and below h_min it grows by P(h_min) per metre of approach, as the force stays P(h_min).
+    pub fn energy(&self, h: f64) -> f64 {
+        if h >= self.h_cut {
+            return 0.0;
+        }
+        if h <= self.h_min {
+            return self.w[0] + self.p[0] * (self.h_min - h);
+        }
+        let t = (h.ln() - self.x0) * self.inv_dx;
+        let i = (t as usize).min(self.p.len() - 2);
+        self.w[i + 1] + self.interval_integral(i, t - i as f64)
     }
 
     /// Net pressure only, Pa.
@@ -217,6 +256,42 @@ mod tests {
                 };
                 assert_matches_direct(&law, 0.0, 1.0, 200);
             }
+        }
+    }
+
+    /// W(h) against an independent quadrature of the law itself from h to the cut-off (the
+    /// table interpolates P to 1e-4), and −dW/dh against the table's own P (the consistency
+    /// that makes strip forces the gradient of the strip energy), with and without van der
+    /// Waals, below h_min and beyond the cut-off.
+    #[test]
+    fn energy_is_the_integral_of_the_pressure() {
+        let f = Fluid::new(1e-3, 1.0, 298.0, 80.0);
+        for vdw in [None, Some((2.2e-20, 0.96e-9, 0.96e-9))] {
+            let law = PairLaw {
+                ddl: DdlPair::new(&f, 0.1206, 0.1206, BoundaryCondition::ConstantPotential),
+                vdw,
+            };
+            let t = PressureTable::build(&law, 0.4e-9, 1e-6, 1.0);
+            let scale =
+                crate::dem::numeric::integrate(|h| law.net(h).abs(), 0.4e-9, t.h_cut, 1e-10);
+            for h in [0.45e-9, 0.7e-9, 1.3e-9, 3e-9, 10e-9, 40e-9, 0.9 * t.h_cut] {
+                let direct = crate::dem::numeric::integrate(|x| law.net(x), h, t.h_cut, 1e-10);
+                let got = t.energy(h);
+                assert!(
+                    (got - direct).abs() <= 1e-4 * scale,
+                    "vdw {vdw:?} h {h}: {got} vs {direct}"
+                );
+                let dh = 1e-6 * h;
+                let slope = -(t.energy(h + dh) - t.energy(h - dh)) / (2.0 * dh);
+                let p = t.pressure(h);
+                assert!(
+                    (slope - p).abs() <= 1e-6 * p.abs().max(1.0),
+                    "h {h}: {slope} vs {p}"
+                );
+            }
+            let below = t.energy(0.2e-9) - t.energy(0.4e-9);
+            assert!((below - t.pressure(0.4e-9) * 0.2e-9).abs() <= 1e-9 * below.abs());
+            assert_eq!(t.energy(t.h_cut), 0.0);
         }
     }
 

@@ -38,6 +38,8 @@ pub struct ContactOut {
     /// Surface gap of the rounded rectangles (negative when overlapping), m; beyond half the
     /// neighbour skin only a lower bound of it.
     pub gap: f64,
+    /// Energy stored in the springs, J/m: ½k_n δ² per normal spring, ½F_s²/k_s tangential.
+    pub energy: f64,
 }
 
 impl ContactOut {
@@ -177,6 +179,7 @@ pub fn contact(
         let delta = half_t - d;
         let point = 0.5 * (p + q);
         let fn_ = kn * delta;
+        out.energy += 0.5 * kn * delta * delta;
         out.parts[out.n] = Part {
             f: nhat * fn_,
             lever_i: point - si.center,
@@ -206,6 +209,9 @@ pub fn contact(
         fs = cap.copysign(fs);
     }
     *tang = fs;
+    if ks > 0.0 {
+        out.energy += 0.5 * fs * fs / ks;
+    }
     out.parts[out.n] = Part {
         f: that * fs,
         lever_i,

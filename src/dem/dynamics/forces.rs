@@ -256,6 +256,8 @@ struct BodyOut {
     reactions: Vec<Reaction>,
     /// Strip hits on neighbours.
     hits: u32,
+    /// Energy of its strips and wall contacts, J/m (when energy is tracked).
+    potential: f64,
 }
 
 /// Everything that acts on one body, gathered by [`Forces::reduce`].
@@ -313,6 +315,12 @@ pub struct Forces {
     pub bond_force: Vec<(V2, f64)>,
     /// Strip-ray evaluations and pair checks of this evaluation.
     pub pair_evaluations: u64,
+    /// Evaluate the potential energy too (for the energy-conservation check; off in runs, where
+    /// nothing reads it and the strips' energy costs a table lookup each).
+    pub track_energy: bool,
+    /// Potential energy of the assembly per unit depth, J/m, when `track_energy` is set: ½W(h)Δs
+    /// of every strip from each side, the platens' images, the contact springs and the joints.
+    pub potential: f64,
     outs: Vec<BodyOut>,
     contacts: Vec<ContactOut>,
     sums: Vec<BodySum>,
@@ -337,11 +345,13 @@ impl Forces {
         self.segs.extend((0..n).map(|i| bodies.segment(i)));
         let segs: &[Segment] = &self.segs;
         let inter_ro: &Interactions = inter;
+        let energy = self.track_energy;
         self.outs
             .par_iter_mut()
             .enumerate()
             .for_each_init(Vec::new, |best, (i, out)| {
-                body_pass(i, bodies, segs, cell, tables, ff, inter_ro, best, out);
+                let scene = (bodies, segs, cell, tables, ff, inter_ro);
+                body_pass(i, scene, energy, best, out);
             });
         self.contacts
             .resize(inter.pairs.len(), ContactOut::default());
@@ -441,7 +451,9 @@ impl Forces {
         self.max_overlap_ratio = 0.0;
         self.top_gap = f64::INFINITY;
         let mut evals = 0u64;
+        self.potential = 0.0;
         for o in &self.outs {
+            self.potential += o.potential;
             self.top_gap = self.top_gap.min(o.top_gap);
             self.top_force += o.top_f;
             self.top_stiff += o.top_stiff;
@@ -450,6 +462,7 @@ impl Forces {
         }
         for c in self.contacts.iter().filter(|c| c.n > 0) {
             self.max_overlap_ratio = self.max_overlap_ratio.max(c.overlap_ratio);
+            self.potential += c.energy;
         }
         self.bond_force.clear();
         for b in bonds {
@@ -460,7 +473,9 @@ impl Forces {
             let pa = sa.center + lever_a;
             let pc = sc.center + lever_c;
             let f = (pc - pa) * b.k_axial;
-            let m = b.k_bend * wrap_angle(bodies.angle[c] - bodies.angle[a]);
+            let bend = wrap_angle(bodies.angle[c] - bodies.angle[a]);
+            let m = b.k_bend * bend;
+            self.potential += 0.5 * (b.k_axial * (pc - pa).norm_squared() + b.k_bend * bend * bend);
             self.bond_force.push((f, m));
             self.force[a] += f;
             self.force[c] -= f;
@@ -484,6 +499,16 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
     x
 }
+
+/// What one body's pass reads: bodies, their segments, cell, tables, laws, neighbour list.
+type SceneRef<'a> = (
+    &'a Bodies,
+    &'a [Segment],
+    &'a Cell,
+    &'a PairTables,
+    &'a ForceField,
+    &'a Interactions,
+);
 
 /// What a strip's ray meets: its distance λ, the target, the covered fraction of the strip and
 /// the position ξ (along the body's axis) of the centre of the covered part.
@@ -518,15 +543,10 @@ fn offer(slots: &mut [Hit], h: Hit) {
 /// A strip partly covered by a neighbour's face takes the covered fraction of its force, so
 /// forces change continuously as plates slide past each other's ends; the part a nearer face
 /// leaves uncovered goes to the next face behind it.
-#[allow(clippy::too_many_arguments)]
 fn body_pass(
     i: usize,
-    bodies: &Bodies,
-    segs: &[Segment],
-    cell: &Cell,
-    tables: &PairTables,
-    ff: &ForceField,
-    inter: &Interactions,
+    (bodies, segs, cell, tables, ff, inter): SceneRef,
+    energy: bool,
     best: &mut Vec<Hit>,
     out: &mut BodyOut,
 ) {
@@ -546,6 +566,7 @@ fn body_pass(
     out.reactions
         .resize(inter.neighbours(i).len(), Reaction::default());
     out.hits = 0;
+    out.potential = 0.0;
     let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
     let a = si.half_len;
@@ -653,6 +674,9 @@ fn body_pass(
                         continue;
                     }
                     let (p, dp) = t.eval(lam);
+                    if energy {
+                        out.potential += 0.5 * t.energy(lam) * dsw;
+                    }
                     let fm = 0.5 * p * dsw;
                     let f = -d * fm;
                     out.f += f;
@@ -695,6 +719,11 @@ fn body_pass(
                         _ => V2::new(1.0, 0.0),
                     };
                     let c = d.dot(&wn);
+                    // The image's force, P·Δs·cos along the wall normal, is the gradient of
+                    // ½cos²·W(h)·Δs in the plate's distance from the wall (h = 2λ).
+                    if energy {
+                        out.potential += 0.5 * c * c * t.energy(h) * dsw;
+                    }
                     let f = -wn * (p * dsw * c);
                     out.f += f;
                     out.torque += cross(lever, f);
@@ -720,6 +749,7 @@ fn body_pass(
         let mut push = |delta: f64, wn: V2| {
             out.wall_gap = out.wall_gap.min(-delta);
             if delta > 0.0 {
+                out.potential += 0.5 * kn * delta * delta;
                 let f = -wn * (kn * delta);
                 let lever = e - si.center;
                 out.f += f;

@@ -3,6 +3,7 @@
 pub mod bodies;
 pub mod chain;
 pub mod contact;
+pub mod energy;
 pub mod forces;
 pub mod integrate;
 
