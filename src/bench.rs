@@ -6,7 +6,7 @@ pub mod speed_error;
 use std::time::Instant;
 
 use crate::dem::oedometer::Scene;
-use crate::dem::spec::{JobSpec, Model};
+use crate::dem::spec::{JobSpec, Model, Scheme};
 
 /// One measured row.
 #[derive(Debug, Clone, Copy)]
@@ -22,13 +22,20 @@ pub struct Row {
     pub rebuilds: u64,
 }
 
-/// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`.
-pub fn throughput(particles: u32, threads: usize, steps: u64) -> Result<Row, String> {
+/// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`
+/// under `scheme` (at that scheme's default time-step factor).
+pub fn throughput(
+    particles: u32,
+    threads: usize,
+    steps: u64,
+    scheme: Scheme,
+) -> Result<Row, String> {
     let mut spec = JobSpec {
         model: Model::Dem,
         ..JobSpec::default()
     };
     spec.sample.particles = particles;
+    spec.solver.scheme = scheme;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -73,15 +80,16 @@ pub fn scaling_exponent(rows: &[Row]) -> f64 {
 }
 
 /// The markdown report of a throughput sweep.
-pub fn report(particle_counts: &[u32], steps: u64) -> Result<String, String> {
-    let mut out = String::from(
-        "| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+pub fn report(particle_counts: &[u32], steps: u64, scheme: Scheme) -> Result<String, String> {
+    let name = format!("{scheme:?}").to_lowercase();
+    let mut out = format!(
+        "Relaxation scheme: {name}.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();
     for &p in particle_counts {
-        let r1 = throughput(p, 1, steps)?;
-        let r2 = throughput(p, 2, steps)?;
+        let r1 = throughput(p, 1, steps, scheme)?;
+        let r2 = throughput(p, 2, steps, scheme)?;
         for r in [r1, r2] {
             out.push_str(&format!(
                 "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} |\n",

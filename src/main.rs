@@ -7,6 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::{Parser, Subcommand};
 
+use claydem::dem::spec::Scheme;
 use claydem::dem::{self, JobSpec, Model};
 
 #[derive(Parser)]
@@ -57,6 +58,9 @@ struct BenchArgs {
     /// Steps per measurement (throughput).
     #[arg(long, default_value_t = 200)]
     steps: u64,
+    /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
+    #[arg(long, value_enum, conflicts_with = "speed_error")]
+    scheme: Option<SchemeArg>,
     /// Run the speed-against-error ladder (issue #7) instead of the throughput table.
     #[arg(long)]
     speed_error: bool,
@@ -128,6 +132,21 @@ struct SweepArgs {
     /// No progress bars on stderr.
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SchemeArg {
+    Cundall,
+    Fire,
+}
+
+impl From<SchemeArg> for Scheme {
+    fn from(s: SchemeArg) -> Scheme {
+        match s {
+            SchemeArg::Cundall => Scheme::Cundall,
+            SchemeArg::Fire => Scheme::Fire,
+        }
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -374,7 +393,8 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
 
 fn bench(a: BenchArgs) -> Result<(), String> {
     if !a.speed_error {
-        return claydem::bench::report(&a.particles, a.steps).map(|t| println!("{t}"));
+        let scheme = a.scheme.map_or_else(Scheme::default, Scheme::from);
+        return claydem::bench::report(&a.particles, a.steps, scheme).map(|t| println!("{t}"));
     }
     if a.seeds == 0 {
         return Err("--seeds must be at least 1".into());
