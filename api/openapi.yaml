@@ -847,4 +847,5 @@ components:
             strips_per_face: { type: [integer, 'null'], minimum: 1, maximum: 1000 }
             friction_coefficient: { type: number, minimum: 0, maximum: 10 }
             max_overlap_ratio: { type: number, minimum: 1.0e-4, maximum: 0.5 }
+            strip_rule: { enum: [ray, conservative], description: 'How strip pressures become forces: ray (default, physics.md §5: P·Δs along each strip''s ray) or conservative (the exact gradient of the strip energy ½W(h)Δs, which conserves energy and adds sideways forces where faces end).' }
             threads: { type: [integer, 'null'], minimum: 1, maximum: 256 }

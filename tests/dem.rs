@@ -40,6 +40,7 @@ fn two_plates(angle_b: f64, offset: V2) -> (Bodies, Cell, PairTables, ForceField
         h_cut: tables.max_cutoff(),
         skin: 2e-9,
         dt: 1.0,
+        conservative: false,
     };
     (b, cell, tables, ff)
 }
@@ -117,40 +118,23 @@ fn inclined_plates_obey_newtons_third_law() {
     assert!(f.torque[1].abs() > 0.0);
 }
 
-/// Part of check 3, where the strip rule is exactly the gradient of the strip energy: a
-/// face-to-face stack of six rigid kaolinite plates, periodic, each displaced across its faces,
-/// released with damping and friction off (fixed masses, leapfrog, platens held). Over
-/// 10 000 steps the total energy (kinetic + double-layer strips + platen images + contacts)
-/// stays within 1e-3 of its start, and its mean over the last tenth of the run differs from
-/// the mean over the first tenth by less than 1e-3 of the largest kinetic energy: energy moves
-/// between the parts but none appears or vanishes. A strip force that were not −∇ of its
-/// energy (half of it from each side, P against the tabulated W), or a leapfrog kick out of
-/// step with its drift, breaks both bounds.
-///
-/// Not covered: inclined plates. The strip rule pushes along the casting face's normal and
-/// weighs partly covered strips by their cover without the force that the cover's change
-/// implies, so it is not conservative once plates tilt (issue 3 keeps check 3 open for random
-/// fabrics).
-#[test]
-fn a_released_parallel_stack_keeps_its_energy() {
+/// How a released assembly keeps its energy: damping and friction off, fixed masses (density
+/// scaling for `factor`, never below four contact stiffnesses), leapfrog, platens held, for
+/// `steps` steps after displacing body i across its faces by `shift[i]` (m). Returns the
+/// largest excursion of the total energy (kinetic + strips + platen images + contacts +
+/// joints) from its start, the difference of its means over the last and the first tenth of
+/// the run, the largest kinetic energy, and the starting energy (all J/m).
+fn released_energy(spec: &JobSpec, shift: &[f64], factor: f64, steps: usize) -> [f64; 4] {
     use claydem::dem::dynamics::energy::FreeFlight;
     use claydem::dem::oedometer::Scene;
-    let mut spec = JobSpec::default();
-    spec.model = Model::Dem;
-    spec.mixture.montmorillonite_fraction = 0.0;
-    spec.sample.fabric = Fabric::Parallel;
-    spec.sample.particles = 6;
-    spec.van_der_waals = false;
-    spec.solver.friction_coefficient = 0.0;
-    let (mut sc, _) = Scene::build(&spec).expect("scene");
+    let (mut sc, _) = Scene::build(spec).expect("scene");
     sc.set_stage(spec.loading.stages_kpa[0] * 1e3);
-    for i in 0..sc.bodies.len() {
-        sc.bodies.pos[i].y += [-2e-9, 1e-9, 2e-9, -1e-9, 0.5e-9, -1.5e-9][i];
+    for (i, dy) in shift.iter().enumerate() {
+        sc.bodies.pos[i].y += dy;
     }
     sc.forces.track_energy = true;
     sc.evaluate();
-    let mut flight = FreeFlight::new(&sc.bodies, &sc.forces, &sc.bonds, 0.2, 4.0 * sc.ff.k_n);
-    let steps = 10_000;
+    let mut flight = FreeFlight::new(&sc.bodies, &sc.forces, &sc.bonds, factor, 4.0 * sc.ff.k_n);
     let mut energy = Vec::with_capacity(steps);
     let mut kinetic_max: f64 = 0.0;
     for k in 0..steps {
@@ -168,6 +152,58 @@ fn a_released_parallel_stack_keeps_its_energy() {
     let w = steps / 10;
     let mean = |e: &[f64]| e.iter().sum::<f64>() / e.len() as f64;
     let drift = (mean(&energy[steps - w..]) - mean(&energy[..w])).abs();
+    [worst, drift, kinetic_max, e0]
+}
+
+/// Check 3 with the strip rule as the gradient of the strip energy
+/// (`solver.strip_rule: "conservative"`): a random assembly of eight plates (seven flexible
+/// montmorillonite, one kaolinite), damping, friction and van der Waals off, released from
+/// its generated state. Over 10 000 steps, while most of its energy turns kinetic and back,
+/// the total stays within 1e-3 of its start and does not drift. Under the default ray rule of
+/// physics.md §5 the same assembly gains or loses over 1 % of its energy: that rule pushes
+/// along each strip's ray, not along the gradient, once plates tilt.
+#[test]
+fn a_released_random_assembly_keeps_its_energy_under_the_conservative_strip_rule() {
+    use claydem::dem::spec::StripRule;
+    let mut spec = JobSpec::default();
+    spec.model = Model::Dem;
+    spec.mixture.montmorillonite_fraction = 0.5;
+    spec.sample.particles = 8;
+    spec.van_der_waals = false;
+    spec.solver.friction_coefficient = 0.0;
+    spec.solver.strip_rule = StripRule::Conservative;
+    let [worst, drift, kinetic_max, e0] = released_energy(&spec, &[], 0.1, 10_000);
+    assert!(
+        kinetic_max > 0.5 * e0,
+        "energy must turn kinetic: {kinetic_max} of {e0}"
+    );
+    assert!(worst < 1e-3 * e0, "energy wandered {worst} from {e0}");
+    assert!(drift < 1e-3 * e0, "energy drifted {drift} of {e0}");
+    spec.solver.strip_rule = StripRule::Ray;
+    let [_, drift, _, e0] = released_energy(&spec, &[], 0.1, 10_000);
+    assert!(
+        drift > 1e-2 * e0,
+        "the ray rule drifted only {drift} of {e0}"
+    );
+}
+
+/// Check 3 for the default ray rule where it is the gradient of the strip energy: a
+/// face-to-face stack of six rigid kaolinite plates, periodic, each displaced across its faces
+/// (they stay level, so every ray meets its face square on). Over 10 000 steps the energy stays
+/// within 1e-3 of its start and its mean moves by less than 1e-3 of the largest kinetic energy.
+/// A strip force that were not −∇ of its energy (half of it from each side, P against the
+/// tabulated W), or a leapfrog kick out of step with its drift, breaks both bounds.
+#[test]
+fn a_released_parallel_stack_keeps_its_energy() {
+    let mut spec = JobSpec::default();
+    spec.model = Model::Dem;
+    spec.mixture.montmorillonite_fraction = 0.0;
+    spec.sample.fabric = Fabric::Parallel;
+    spec.sample.particles = 6;
+    spec.van_der_waals = false;
+    spec.solver.friction_coefficient = 0.0;
+    let shift = [-2e-9, 1e-9, 2e-9, -1e-9, 0.5e-9, -1.5e-9];
+    let [worst, drift, kinetic_max, e0] = released_energy(&spec, &shift, 0.2, 10_000);
     assert!(
         kinetic_max > 1e-3 * e0,
         "the plates must move: {kinetic_max} of {e0}"
@@ -177,6 +213,67 @@ fn a_released_parallel_stack_keeps_its_energy() {
         drift < 1e-3 * kinetic_max,
         "energy drifted {drift} (kinetic up to {kinetic_max})"
     );
+}
+
+/// The conservative strip rule is the gradient of the energy it reports: forces and torques
+/// against central differences of the potential, for two plates crossing at an angle with
+/// their faces ending over each other (the cover forces), at 85.5° where rays graze a face
+/// (the taper), and a tilted plate over the bottom platen (the image's torque).
+#[test]
+fn conservative_strip_forces_are_the_energy_gradient() {
+    let t = Materials::from_spec(&JobSpec::default())
+        .mineral(M)
+        .particle_thickness();
+    let cases = [
+        (0.2, V2::new(30e-9, 8e-9), None),
+        (1.492, V2::new(60e-9, 40e-9), None),
+        (0.1, V2::new(150e-9, 6e-9), Some(5e-9 + 0.5 * t)),
+    ];
+    for (angle, offset, low) in cases {
+        let (mut b, cell, tables, mut ff) = two_plates(angle, offset);
+        ff.conservative = true;
+        if let Some(y) = low {
+            b.pos[0].y = y + 100e-9 * 0.1f64.sin();
+            b.angle[0] = 0.1;
+            b.pos[1].y = 2e-6;
+        }
+        let eval = |b: &Bodies| {
+            let mut inter = Interactions::default();
+            inter.update(b, &cell, &ff);
+            let mut f = Forces::default();
+            f.track_energy = true;
+            f.compute(b, &[], &cell, &tables, &ff, &mut inter);
+            f
+        };
+        let f = eval(&b);
+        let scale = f.force[0].norm().max(f.force[1].norm());
+        assert!(scale > 0.0, "case {angle}: the plates interact");
+        for i in 0..2 {
+            for dof in 0..3 {
+                let h = if dof == 2 { 1e-7 } else { 1e-13 };
+                let mut u = [0.0; 2];
+                for (k, sign) in [(0, 1.0), (1, -1.0)] {
+                    let mut q = b.clone();
+                    match dof {
+                        0 => q.pos[i].x += sign * h,
+                        1 => q.pos[i].y += sign * h,
+                        _ => q.angle[i] += sign * h,
+                    }
+                    u[k] = eval(&q).potential;
+                }
+                let grad = -(u[0] - u[1]) / (2.0 * h);
+                let (got, tol) = match dof {
+                    0 => (f.force[i].x, 1e-5 * scale),
+                    1 => (f.force[i].y, 1e-5 * scale),
+                    _ => (f.torque[i], 1e-5 * scale * 100e-9),
+                };
+                assert!(
+                    (got - grad).abs() <= tol,
+                    "case {angle}, body {i}, dof {dof}: force {got} against −∂U {grad}"
+                );
+            }
+        }
+    }
 }
 
 fn stack_spec(vdw: bool, bc: BoundaryCondition) -> JobSpec {

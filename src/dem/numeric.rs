@@ -51,8 +51,7 @@ const WG: [f64; 4] = [
     0.417_959_183_673_469_4,
 ];
 
-/// One Gauss–Kronrod (7/15) panel of f over [a, b]: (integral, error estimate).
-pub fn gk15(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
+fn gk15(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
     let c = 0.5 * (a + b);
     let h = 0.5 * (b - a);
     let fc = f(c);

@@ -10,7 +10,7 @@ use super::mineral::MineralKind;
 use super::pairs::{self, Materials, PairTables};
 use super::result::{Branch, JobResult, Progress, RunError, StagePoint};
 use super::sample::{self, Sample};
-use super::spec::{JobSpec, Model};
+use super::spec::{JobSpec, Model, StripRule};
 use super::theory;
 
 /// Steps between equilibrium checks.
@@ -100,6 +100,7 @@ impl Scene {
             h_cut,
             skin: (0.2 * h_cut).max(2e-9),
             dt: 1.0,
+            conservative: spec.solver.strip_rule == StripRule::Conservative,
         };
         let integrator = Integrator::new(
             spec.solver.scheme,

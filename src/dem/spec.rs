@@ -65,6 +65,28 @@ pub enum LateralBoundary {
     Walls,
 }
 
+/// How the strip rule of physics.md §5 turns the pressure on each strip into forces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum StripRule {
+    /// physics.md §5 (Anandarajah's approximate treatment): P Δs along each strip's ray, at
+    /// the hit point. Not conservative once plates tilt.
+    #[default]
+    Ray,
+    /// The exact gradient of the strip energy ½W(h)Δs: normal to the face hit (P Δs / cos),
+    /// the sideways force of a strip's cover changing where a face ends, the torque of a
+    /// platen image turning, and a taper where rays graze a face. Conserves energy; the cover
+    /// forces (about W, the double layer's energy per area) push overlapping faces apart
+    /// sideways.
+    Conservative,
+}
+
+impl StripRule {
+    fn is_ray(&self) -> bool {
+        *self == StripRule::Ray
+    }
+}
+
 /// Quasi-static relaxation scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
 #[serde(rename_all = "snake_case")]
@@ -226,6 +248,10 @@ pub struct SolverSpec {
     pub friction_coefficient: f64,
     /// Largest admissible overlap as a fraction of the thinner plate (sets k_n).
     pub max_overlap_ratio: f64,
+    /// How strip pressures become forces; left out of the canonical form at its default, so
+    /// the hashes of specs without it do not change.
+    #[serde(skip_serializing_if = "StripRule::is_ray")]
+    pub strip_rule: StripRule,
     /// Worker threads for force evaluation; `None` uses the ambient rayon pool.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub threads: Option<u32>,
@@ -242,6 +268,7 @@ impl Default for SolverSpec {
             strips_per_face: None,
             friction_coefficient: 0.3,
             max_overlap_ratio: 0.02,
+            strip_rule: StripRule::Ray,
             threads: None,
         }
     }

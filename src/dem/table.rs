@@ -121,9 +121,9 @@ impl PressureTable {
         table
     }
 
-    /// W at every node, integrating the interpolant itself (one Gauss–Kronrod panel per
-    /// interval in ln h, where it is a cubic times e^x), so −dW/dh is the P that `eval`
-    /// returns and the strip forces are the gradient of the energy `energy` reports.
+    /// W at every node, integrating the interpolant itself (see [`Self::interval_integral`]),
+    /// so −dW/dh is the P that `eval` returns and the strip forces are the gradient of the
+    /// energy `energy` reports.
     fn energy_nodes(&self, cut: usize) -> Vec<f64> {
         let mut w = vec![0.0; self.p.len()];
         for i in (0..cut).rev() {
@@ -133,12 +133,38 @@ impl PressureTable {
     }
 
     /// ∫ P dh over interval i from s (fraction of the interval in ln h) to its end, J/m².
+    /// On the interval P is a cubic in s and dh = h_i e^{s Δx} Δx ds; with e^{s Δx} to its
+    /// fifth Taylor term (error below 1e-12 at Δx = 0.01) the integrand is a polynomial of
+    /// degree 7, integrated exactly.
     fn interval_integral(&self, i: usize, s: f64) -> f64 {
-        let mut f = |u: f64| {
-            let h = (self.x0 + (i as f64 + u) * self.dx).exp();
-            self.eval(h).0 * h * self.dx
-        };
-        crate::dem::numeric::gk15(&mut f, s, 1.0).0
+        let (p0, p1) = (self.p[i], self.p[i + 1]);
+        let (m0, m1) = (self.m[i] * self.dx, self.m[i + 1] * self.dx);
+        let a = [
+            p0,
+            m0,
+            -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,
+            2.0 * p0 + m0 - 2.0 * p1 + m1,
+        ];
+        let dx = self.dx;
+        let b = [
+            1.0,
+            dx,
+            dx * dx / 2.0,
+            dx * dx * dx / 6.0,
+            dx * dx * dx * dx / 24.0,
+        ];
+        let mut total = 0.0;
+        let mut s_pow = s;
+        for n in 0..8 {
+            let c: f64 = (0..4)
+                .filter(|&j| n >= j && n - j < 5)
+                .map(|j| a[j] * b[n - j])
+                .sum();
+            total += c * (1.0 - s_pow) / (n + 1) as f64;
+            s_pow *= s;
+        }
+        let h_i = (self.x0 + i as f64 * dx).exp();
+        total * h_i * dx
     }
 
     /// Number of nodes.

@@ -41,6 +41,10 @@ pub struct ForceField {
     pub skin: f64,
     /// Time step of the (scaled) integration, for the tangential spring increment.
     pub dt: f64,
+    /// Strip forces as the exact gradient of the strip energy
+    /// ([`crate::dem::spec::StripRule::Conservative`])
+    /// instead of along each strip's ray.
+    pub conservative: bool,
 }
 
 impl ForceField {
@@ -510,14 +514,22 @@ type SceneRef<'a> = (
     &'a Interactions,
 );
 
-/// What a strip's ray meets: its distance λ, the target, the covered fraction of the strip and
-/// the position ξ (along the body's axis) of the centre of the covered part.
+/// What a strip's ray meets: its distance λ, the target, the covered fraction of the strip,
+/// the position ξ (along the body's axis) of the centre of the covered part, dλ/dξ, and the
+/// ξ-interval [xlo, xhi] whose rays meet the target's face (unbounded for a wall).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Hit {
     lam: f64,
     target: Target,
     cover: f64,
     xi: f64,
+    lam1: f64,
+    xlo: f64,
+    xhi: f64,
+    /// The facing's taper (1 unless the ray runs nearly along the target's face) and its
+    /// derivative in the target's angle (the negative of that in i's angle).
+    taper: f64,
+    taper_d: f64,
 }
 
 const NO_HIT: Hit = Hit {
@@ -525,7 +537,95 @@ const NO_HIT: Hit = Hit {
     target: Target::None,
     cover: 0.0,
     xi: 0.0,
+    lam1: 0.0,
+    xlo: f64::NEG_INFINITY,
+    xhi: f64::INFINITY,
+    taper: 1.0,
+    taper_d: 0.0,
 };
+
+/// The law at one hit: net pressure P (Pa), dP/dh (Pa/m), the energy per unit area W̃ the
+/// strip carries (J/m²; cos²·W for a platen's image), W itself, and the table's cut-off (m,
+/// in the hit's own λ for a body, in h = 2λ for a wall).
+#[derive(Debug, Clone, Copy, Default)]
+struct StripLaw {
+    p: f64,
+    dp: f64,
+    w: f64,
+    w_raw: f64,
+    h_cut: f64,
+}
+
+/// Evaluate the law of `hit` (energies only when `with_w`).
+fn strip_law(
+    hit: &Hit,
+    d: V2,
+    mi: crate::dem::mineral::MineralKind,
+    bodies: &Bodies,
+    tables: &PairTables,
+    with_w: bool,
+) -> StripLaw {
+    let (t, h, cos2) = match hit.target {
+        Target::None => return StripLaw::default(),
+        Target::Body(j, _, _) => (tables.get(mi, bodies.mineral[j as usize]), hit.lam, 1.0),
+        Target::Wall(w) => {
+            let c = d.dot(&wall_normal(w));
+            (tables.wall(mi), 2.0 * hit.lam, c * c)
+        }
+    };
+    let (p, dp) = t.eval(h);
+    let w_raw = if with_w { t.energy(h) } else { 0.0 };
+    let r = hit.taper;
+    StripLaw {
+        p: r * p,
+        dp: r * dp,
+        w: r * cos2 * w_raw,
+        w_raw,
+        h_cut: t.h_cut,
+    }
+}
+
+/// Below this |sin| between a ray and the target's axis the facing is dropped
+/// ([`Facing::between`]); up to [`TAPER_HI`] its strips fade in smoothly, so the strip energy
+/// has no step where a plate turns through the cut.
+const TAPER_LO: f64 = 0.05;
+const TAPER_HI: f64 = 0.1;
+
+/// Taper r of a facing whose rays run along `d` onto a face of axis `ub`, and ∂r/∂θ_b.
+fn taper(d: V2, ub: V2) -> (f64, f64) {
+    let den = cross(d, ub);
+    let x = den.abs();
+    if x >= TAPER_HI {
+        return (1.0, 0.0);
+    }
+    let t = ((x - TAPER_LO) / (TAPER_HI - TAPER_LO)).max(0.0);
+    let r = t * t * (3.0 - 2.0 * t);
+    // ∂den/∂θ_b = d·u_b.
+    let dr = 6.0 * t * (1.0 - t) / (TAPER_HI - TAPER_LO) * den.signum() * d.dot(&ub);
+    (r, dr)
+}
+
+/// Outward normal of wall `w` (0 bottom, 1 top, 2 left, 3 right).
+fn wall_normal(w: u8) -> V2 {
+    match w {
+        0 => V2::new(0.0, -1.0),
+        1 => V2::new(0.0, 1.0),
+        2 => V2::new(-1.0, 0.0),
+        _ => V2::new(1.0, 0.0),
+    }
+}
+
+/// The force of a moving cover edge: `g` = ∂E/∂ξ_e, where ξ_e = (e − c_i)·u is the position
+/// along i's axis of the ray through j's face corner e (`corner`, relative to i's centre;
+/// j's centre at `rel`). On i: g u at its centre and g (e × u); on j the opposite force and
+/// −g ((e − c_j) × u). The moments balance, as the energy does not change when the pair turns
+/// as one.
+fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, r: &mut Reaction) {
+    *f += u * g;
+    *torque += g * cross(corner, u);
+    r.f -= u * g;
+    r.torque -= g * cross(corner - rel, u);
+}
 
 /// Keep the two nearest hits of a strip (slot pair), nearest first.
 #[inline]
@@ -585,6 +685,11 @@ fn body_pass(
             let Some(f) = Facing::between(&si, &sj, rel, side) else {
                 continue;
             };
+            let (taper, taper_d) = if ff.conservative {
+                taper(nrm * side, sj.axis)
+            } else {
+                (1.0, 0.0)
+            };
             // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi].
             let k_lo = ((f.xi_lo + a) / ds).floor().max(0.0) as usize;
             let k_hi = (((f.xi_hi + a) / ds).ceil() as usize).min(k);
@@ -606,6 +711,11 @@ fn body_pass(
                             target: Target::Body(j, img, e as u32),
                             cover: (hi - lo) / ds,
                             xi,
+                            lam1: f.lambda1,
+                            xlo: f.xi_lo,
+                            xhi: f.xi_hi,
+                            taper,
+                            taper_d,
                         },
                     );
                 }
@@ -630,6 +740,7 @@ fn body_pass(
                             target: Target::Wall(w),
                             cover: 1.0,
                             xi,
+                            ..NO_HIT
                         },
                     );
                 }
@@ -652,35 +763,94 @@ fn body_pass(
     for (idx, pair) in best.chunks_exact(2).enumerate() {
         let side = if idx < k { 1.0 } else { -1.0 };
         let d = nrm * side;
-        let first_cover = pair[0].cover;
+        let face = nrm * (side * 0.5 * si.thick);
+        let x0 = -a + (idx % k) as f64 * ds;
+        // The strip's energy is ½Δs [c₀ W₀ + w₁ W₁] with w₁ = min(c₁, 1 − c₀): the part the
+        // nearest face leaves uncovered goes to the next one behind it. While it takes all of
+        // that part (screened), the nearest face's edges move the farther face's energy too.
+        let c0 = pair[0].cover;
+        let screened = pair[1].cover > 1.0 - c0;
+        // An end of a facing interval inside this strip, where j's face ends (not where i's
+        // own face does, at ±a).
+        let inside = |end: f64| end > x0 && end < x0 + ds && end.abs() < a;
+        let edges_in = |h: &Hit| inside(h.xlo) || inside(h.xhi);
+        let cons = ff.conservative;
+        let need_w = [
+            energy || (cons && (edges_in(&pair[0]) || pair[0].taper_d != 0.0)),
+            energy
+                || (cons
+                    && (edges_in(&pair[1])
+                        || (screened && edges_in(&pair[0]))
+                        || pair[1].taper_d != 0.0)),
+        ];
+        let mut law = [StripLaw::default(); 2];
+        for (rank, hit) in pair.iter().enumerate() {
+            law[rank] = strip_law(hit, d, mi, bodies, tables, need_w[rank]);
+        }
         for (rank, hit) in pair.iter().enumerate() {
             let weight = if rank == 0 {
-                hit.cover
+                c0
+            } else if screened {
+                1.0 - c0
             } else {
-                hit.cover.min(1.0 - first_cover)
+                hit.cover
             };
-            if weight <= 0.0 {
+            if weight <= 0.0 || hit.target == Target::None {
                 continue;
             }
+            let StripLaw { p, dp, w, .. } = law[rank];
             let lam = hit.lam;
-            let lever = nrm * (side * 0.5 * si.thick) + u * hit.xi;
+            let lever = face + u * hit.xi;
             let dsw = ds * weight;
+            if energy {
+                out.potential += 0.5 * w * dsw;
+            }
             match hit.target {
                 Target::None => {}
                 Target::Body(j, img, e) => {
                     let ju = j as usize;
-                    let t = tables.get(mi, bodies.mineral[ju]);
-                    if lam >= t.h_cut {
+                    let rel = cell.image(bodies.pos[ju], img) - si.center;
+                    let r = &mut out.reactions[e as usize];
+                    // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
+                    // the end moves the cover (by ±1/Δs) and the centre of the covered part
+                    // (by ½), and so the energy.
+                    let own_cover = rank == 0 || !screened;
+                    for (end, sign) in [(hit.xlo, -1.0), (hit.xhi, 1.0)] {
+                        if !cons || !inside(end) {
+                            continue;
+                        }
+                        let mut dw = if own_cover { w } else { 0.0 };
+                        if rank == 0 && screened {
+                            dw -= law[1].w;
+                        }
+                        let g = 0.5 * (dw * sign - 0.5 * dsw * p * hit.lam1);
+                        let corner = face + u * end + d * (lam + hit.lam1 * (end - hit.xi));
+                        edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
+                    }
+                    if lam >= law[rank].h_cut {
                         continue;
                     }
-                    let (p, dp) = t.eval(lam);
-                    if energy {
-                        out.potential += 0.5 * t.energy(lam) * dsw;
-                    }
                     let fm = 0.5 * p * dsw;
-                    let f = -d * fm;
+                    let at = lever + d * lam;
+                    let f = if cons {
+                        // The taper turns both plates (equal and opposite torques).
+                        let tq = 0.5 * dsw * law[rank].w_raw * hit.taper_d;
+                        out.torque += tq;
+                        r.torque -= tq;
+                        // The gradient of ½W(λ)Δs: λ is the ray's distance to j's face line,
+                        // so the force is normal to that face, P Δs / cos between the
+                        // normals, at the hit point.
+                        let nj = segs[ju].normal();
+                        let f = -nj * (fm / d.dot(&nj));
+                        out.torque += cross(at, f);
+                        f
+                    } else {
+                        // physics.md §5: P Δs along the ray.
+                        let f = -d * fm;
+                        out.torque += cross(lever, f);
+                        f
+                    };
                     out.f += f;
-                    out.torque += cross(lever, f);
                     let kk = 0.5 * dp.abs() * dsw;
                     // A strip that covers only part of its length changes its force as the
                     // cover changes, by P per unit length of sliding: a stiffness too.
@@ -690,11 +860,8 @@ fn body_pass(
                     out.stiff_t.add_iso(kc);
                     out.rot_stiff += kk * lever.norm_squared();
                     out.scale += fm.abs();
-                    let rel = cell.image(bodies.pos[ju], img) - si.center;
-                    let lever_j = lever + d * lam - rel;
-                    let r = &mut out.reactions[e as usize];
                     r.f -= f;
-                    r.torque += cross(lever_j, -f);
+                    r.torque += cross(at - rel, -f);
                     r.stiff += kk;
                     r.stiff_t.add(kk, d);
                     r.stiff_t.add_iso(kc);
@@ -705,34 +872,28 @@ fn body_pass(
                         last_partner = j;
                     }
                 }
-                Target::Wall(w) => {
-                    let t = tables.wall(mi);
+                Target::Wall(wall) => {
                     let h = 2.0 * lam;
-                    if h >= t.h_cut {
+                    if h >= law[rank].h_cut {
                         continue;
                     }
-                    let (p, dp) = t.eval(h);
-                    let wn = match w {
-                        0 => V2::new(0.0, -1.0),
-                        1 => V2::new(0.0, 1.0),
-                        2 => V2::new(-1.0, 0.0),
-                        _ => V2::new(1.0, 0.0),
-                    };
+                    let wn = wall_normal(wall);
                     let c = d.dot(&wn);
-                    // The image's force, P·Δs·cos along the wall normal, is the gradient of
-                    // ½cos²·W(h)·Δs in the plate's distance from the wall (h = 2λ).
-                    if energy {
-                        out.potential += 0.5 * c * c * t.energy(h) * dsw;
-                    }
+                    // The image's energy ½cos²·W(h)·Δs (h = 2λ = 2g/cos, g the strip's
+                    // distance from the wall): its gradient in g is P Δs cos along the wall
+                    // normal; turning the plate changes cos as well, a torque of its own.
                     let f = -wn * (p * dsw * c);
                     out.f += f;
                     out.torque += cross(lever, f);
+                    if cons {
+                        out.torque -= dsw * cross(d, wn) * c * (law[rank].w_raw + p * lam);
+                    }
                     let kk = 2.0 * dp.abs() * dsw * c * c;
                     out.stiff += kk;
                     out.stiff_t.add(kk, wn);
                     out.rot_stiff += kk * lever.norm_squared();
                     out.scale += f.norm();
-                    if w == 1 {
+                    if wall == 1 {
                         out.top_f -= f.y;
                         out.top_stiff += kk;
                     }
