@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use super::bodies::{Bodies, Bond, Cell};
 use super::contact::{contact, ContactOut};
-use crate::dem::geometry::cells::CellGrid;
+use crate::dem::geometry::cells::{CellGrid, Gather};
 use crate::dem::geometry::segment::{closest_points, cross, Facing, Segment, V2};
 use crate::dem::pairs::PairTables;
 
@@ -75,6 +75,14 @@ pub struct Interactions {
     ref_pos: Vec<V2>,
     ref_angle: Vec<f64>,
     grid: CellGrid,
+    /// Buffers kept between builds (no allocation per build): segments and their heights,
+    /// per-chunk pair lists, the previous list and its history, the neighbour fill cursors.
+    segs: Vec<Segment>,
+    heights: Vec<(f64, f64)>,
+    chunks: Vec<Vec<(u32, u32, i32)>>,
+    old_pairs: Vec<(u32, u32, i32)>,
+    old_t: Vec<f64>,
+    fill: Vec<u32>,
     /// How many times the list was built.
     pub builds: u64,
 }
@@ -96,55 +104,81 @@ impl Interactions {
 
     fn build(&mut self, bodies: &Bodies, cell: &Cell, ff: &ForceField) {
         let n = bodies.len();
-        let segs: Vec<Segment> = (0..n).map(|i| bodies.segment(i)).collect();
+        self.segs.clear();
+        self.segs.extend((0..n).map(|i| bodies.segment(i)));
         let reach = ff.h_cut + ff.skin;
         let longest = bodies.half_len.iter().cloned().fold(0.0, f64::max) * 2.0;
         let cell_size = (reach + 0.25 * longest).max(reach);
         let width = cell.periodic.then_some(cell.width);
-        let cand = self.grid.candidates(&segs, 0.5 * reach, cell_size, width);
-        let old_pairs = std::mem::take(&mut self.pairs);
-        let old_t = std::mem::take(&mut self.tangential);
+        self.grid.bin(&self.segs, 0.5 * reach, cell_size, width);
         let images: &[i32] = if cell.periodic { &[-1, 0, 1] } else { &[0] };
-        // Candidates are checked in parallel; `collect` keeps their order, so the list (and
-        // every sum over it) does not depend on the thread count.
-        let pairs: Vec<(u32, u32, i32)> = cand
-            .par_iter()
-            .flat_map_iter(|&(i, j)| {
-                let (iu, ju) = (i as usize, j as usize);
-                let same_plate = bodies.plate[iu] == bodies.plate[ju];
-                let k0 = if cell.periodic {
-                    ((bodies.pos[iu].x - bodies.pos[ju].x) / cell.width).round() as i32
-                } else {
-                    0
-                };
-                let segs = &segs;
-                images
-                    .iter()
-                    .filter(move |_| !same_plate)
-                    .filter_map(move |&dk| {
-                        let k = k0 + dk;
-                        let mut sj = segs[ju];
-                        sj.center = cell.image(bodies.pos[ju], k);
-                        let si = &segs[iu];
-                        let half_t = 0.5 * (si.thick + sj.thick);
-                        // An image farther in x than both half lengths and the reach cannot
-                        // meet i (its closest points are at least that far apart).
-                        if (sj.center.x - si.center.x).abs()
-                            > si.half_len + sj.half_len + reach + half_t
-                        {
-                            return None;
+        // Each chunk of bodies i lists its pairs (i, j > i, image k) in parallel; the chunks are
+        // fixed and joined in order, so the list is sorted by (i, j, k) and (with every sum
+        // over it) does not depend on the thread count.
+        let nchunk = n.div_ceil(BUILD_CHUNK);
+        if self.chunks.len() < nchunk {
+            self.chunks.resize_with(nchunk, Vec::new);
+        }
+        // Height and vertical reach (axis extent plus half thickness) of each segment, packed
+        // for the first, branch-free cut of the candidates.
+        self.heights.clear();
+        self.heights.extend(
+            self.segs
+                .iter()
+                .map(|s| (s.center.y, s.axis.y.abs() * s.half_len + 0.5 * s.thick)),
+        );
+        let (grid, segs, heights) = (&self.grid, &self.segs, &self.heights);
+        let y_lim = reach * (1.0 + GAP_SLACK);
+        self.chunks[..nchunk]
+            .par_iter_mut()
+            .enumerate()
+            .for_each_init(
+                || (Gather::default(), Vec::new()),
+                |(g, js), (c, out)| {
+                    out.clear();
+                    for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
+                        grid.later(i, g, js);
+                        // Drop the j whose surface is farther than the reach from i's in y
+                        // alone (so closest-points would reject it too; see `pairs_of`),
+                        // compacting in place and in order.
+                        let (yi, ri) = heights[i];
+                        let mut kept = 0;
+                        for e in 0..js.len() {
+                            let j = js[e];
+                            let (yj, rj) = heights[j as usize];
+                            js[kept] = j;
+                            kept += ((yj - yi).abs() - ri - rj <= y_lim) as usize;
                         }
-                        let (pa, pb, _, _) = closest_points(si, &sj);
-                        ((pb - pa).norm() - half_t <= reach).then_some((i, j, k))
-                    })
-            })
-            .collect();
-        self.tangential = pairs
-            .iter()
-            .map(|p| old_pairs.binary_search(p).map(|k| old_t[k]).unwrap_or(0.0))
-            .collect();
-        self.pairs = pairs;
-        let mut count = vec![0u32; n + 1];
+                        js.truncate(kept);
+                        for &j in js.iter() {
+                            pairs_of(i, j as usize, bodies, segs, cell, images, reach, out);
+                        }
+                    }
+                },
+            );
+        std::mem::swap(&mut self.pairs, &mut self.old_pairs);
+        std::mem::swap(&mut self.tangential, &mut self.old_t);
+        self.pairs.clear();
+        for ch in &self.chunks[..nchunk] {
+            self.pairs.extend_from_slice(ch);
+        }
+        // Both lists are sorted: walk them together to carry the friction history over.
+        self.tangential.clear();
+        let (old, old_t) = (&self.old_pairs, &self.old_t);
+        let mut o = 0;
+        self.tangential.extend(self.pairs.iter().map(|p| {
+            while o < old.len() && old[o] < *p {
+                o += 1;
+            }
+            if o < old.len() && old[o] == *p {
+                old_t[o]
+            } else {
+                0.0
+            }
+        }));
+        let count = &mut self.start;
+        count.clear();
+        count.resize(n + 1, 0);
         for &(i, j, _) in &self.pairs {
             count[i as usize + 1] += 1;
             count[j as usize + 1] += 1;
@@ -152,11 +186,16 @@ impl Interactions {
         for k in 0..n {
             count[k + 1] += count[k];
         }
-        let mut fill = count.clone();
+        let fill = &mut self.fill;
+        fill.clear();
+        fill.extend_from_slice(&count[..n]);
         let m = 2 * self.pairs.len();
-        self.nbr = vec![(0, 0); m];
-        self.mirror = vec![0; m];
-        self.nbr_pair = vec![0; m];
+        self.nbr.clear();
+        self.nbr.resize(m, (0, 0));
+        self.mirror.clear();
+        self.mirror.resize(m, 0);
+        self.nbr_pair.clear();
+        self.nbr_pair.resize(m, 0);
         for (p, &(i, j, k)) in self.pairs.iter().enumerate() {
             let (ei, ej) = (fill[i as usize], fill[j as usize]);
             self.nbr[ei as usize] = (j, k);
@@ -168,15 +207,76 @@ impl Interactions {
             fill[i as usize] += 1;
             fill[j as usize] += 1;
         }
-        self.start = count;
-        self.ref_pos = bodies.pos.clone();
-        self.ref_angle = bodies.angle.clone();
+        self.ref_pos.clone_from(&bodies.pos);
+        self.ref_angle.clone_from(&bodies.angle);
         self.builds += 1;
     }
 
     /// Neighbours of body i with the image of each, in increasing index order.
     pub fn neighbours(&self, i: usize) -> &[(u32, i32)] {
         &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}
+
+/// Bodies per parallel work item of a list build.
+const BUILD_CHUNK: usize = 32;
+
+/// Relative margin of the box-gap rejection in [`pairs_of`], far above rounding (~1e-15).
+const GAP_SLACK: f64 = 1e-6;
+
+/// Push the images k of body j (> i) whose surface comes within `reach` of body i, in
+/// increasing k. Bodies of one plate never pair.
+///
+/// Before the exact closest-points test, an image is rejected when the gap between the axis
+/// boxes of the two segments exceeds the reach: any two points of the axes are at least that
+/// far apart, so closest-points would reject it too (the margin covers rounding), and the
+/// list is the same as with closest-points alone.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn pairs_of(
+    i: usize,
+    j: usize,
+    bodies: &Bodies,
+    segs: &[Segment],
+    cell: &Cell,
+    images: &[i32],
+    reach: f64,
+    out: &mut Vec<(u32, u32, i32)>,
+) {
+    let si = &segs[i];
+    let sj0 = &segs[j];
+    let half_t = 0.5 * (si.thick + sj0.thick);
+    let lim = (reach + half_t) * (1.0 + GAP_SLACK);
+    let gy = (sj0.center.y - si.center.y).abs()
+        - (si.axis.y.abs() * si.half_len + sj0.axis.y.abs() * sj0.half_len);
+    if gy > lim || bodies.plate[i] == bodies.plate[j] {
+        return;
+    }
+    let gy2 = gy.max(0.0).powi(2);
+    let ex = si.axis.x.abs() * si.half_len + sj0.axis.x.abs() * sj0.half_len;
+    let k0 = if cell.periodic {
+        ((bodies.pos[i].x - bodies.pos[j].x) / cell.width).round() as i32
+    } else {
+        0
+    };
+    for &dk in images {
+        let k = k0 + dk;
+        let mut sj = *sj0;
+        sj.center = cell.image(bodies.pos[j], k);
+        let dx = (sj.center.x - si.center.x).abs();
+        // An image farther in x than both half lengths and the reach cannot meet i (its
+        // closest points are at least that far apart).
+        if dx > si.half_len + sj.half_len + reach + half_t {
+            continue;
+        }
+        let gx = (dx - ex).max(0.0);
+        if gx * gx + gy2 > lim * lim {
+            continue;
+        }
+        let (pa, pb, _, _) = closest_points(si, &sj);
+        if (pb - pa).norm() - half_t <= reach {
+            out.push((i as u32, j as u32, k));
+        }
     }
 }
 
