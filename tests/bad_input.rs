@@ -396,8 +396,13 @@ fn the_server_answers_mutated_sweeps_with_4xx_naming_the_field() {
         .run(&sweep_text(), |text| {
             let r = post(&rt, &t, "/api/sweeps", &text);
             tally.add(r.status);
+            // Edits can nest a body deeper than a JSON parser's recursion limit (128): that
+            // body is malformed to the server as to serde_json here, a 400.
+            let Ok(doc) = serde_json::from_str::<Value>(&text) else {
+                prop_assert_eq!(r.status, 400, "{:?}", r);
+                return Ok(());
+            };
             prop_assert!([201, 422, 503].contains(&r.status), "{r:?}");
-            let doc: Value = serde_json::from_str(&text).unwrap();
             if let (422, Value::Object(o)) = (r.status, &doc) {
                 let field = r.json["field"].as_str().unwrap_or("");
                 let first = field.split('/').nth(1).unwrap_or("");
