@@ -117,7 +117,10 @@ fn manifold(si: &Segment, sj: &Segment, half_t: f64, h_close: f64, closest: (V2,
     m
 }
 
-/// Mechanical contact of pair (i, j) with Coulomb friction; updates the tangential history.
+/// Mechanical contact of pair (i, j) with Coulomb friction, into `out` (its parts beyond
+/// `out.n` are left as they were: a far pair, most of the list, writes four numbers, not the
+/// whole record); updates the tangential history.
+#[allow(clippy::too_many_arguments)]
 pub fn contact(
     (i, j, img): (usize, usize, i32),
     bodies: &Bodies,
@@ -126,7 +129,11 @@ pub fn contact(
     tables: &PairTables,
     ff: &ForceField,
     tang: &mut f64,
-) -> ContactOut {
+    out: &mut ContactOut,
+) {
+    out.n = 0;
+    out.overlap_ratio = 0.0;
+    out.energy = 0.0;
     let si = segs[i];
     let mut sj = segs[j];
     sj.center = cell.image(bodies.pos[j], img);
@@ -137,20 +144,15 @@ pub fn contact(
     let bound = (sj.center - si.center).norm() - si.half_len - sj.half_len - half_t;
     if bound > 0.5 * ff.skin {
         *tang = 0.0;
-        return ContactOut {
-            gap: bound,
-            ..ContactOut::default()
-        };
+        out.gap = bound;
+        return;
     }
     let (pa, pb, _, _) = closest_points(&si, &sj);
     let gap = (pb - pa).norm() - half_t;
-    let mut out = ContactOut {
-        gap,
-        ..ContactOut::default()
-    };
+    out.gap = gap;
     if gap >= 0.0 {
         *tang = 0.0;
-        return out;
+        return;
     }
     let table = tables.get(bodies.mineral[i], bodies.mineral[j]);
     let m = manifold(&si, &sj, half_t, table.h_min, (pa, pb));
@@ -195,7 +197,7 @@ pub fn contact(
     }
     if fn_sum <= 0.0 || normal.norm() == 0.0 {
         *tang = 0.0;
-        return out;
+        return;
     }
     let point = centre / fn_sum;
     let nbar = normal / normal.norm();
@@ -220,7 +222,6 @@ pub fn contact(
         dir: that,
     };
     out.n += 1;
-    out
 }
 
 #[cfg(test)]

@@ -464,15 +464,8 @@ impl Forces {
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
             .for_each(|((out, tang), &(i, j, k))| {
-                *out = contact(
-                    (i as usize, j as usize, k),
-                    bodies,
-                    segs,
-                    cell,
-                    tables,
-                    ff,
-                    tang,
-                );
+                let pair = (i as usize, j as usize, k);
+                contact(pair, bodies, segs, cell, tables, ff, tang, out);
             });
         self.reduce(bodies, bonds, inter);
     }

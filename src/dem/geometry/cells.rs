@@ -56,9 +56,8 @@ impl CellGrid {
         }
         self.boxes.clear();
         self.boxes.extend(segs.iter().map(|s| {
-            let n = s.normal();
-            let ex = s.axis.x.abs() * s.half_len + n.x.abs() * 0.5 * s.thick + margin;
-            let ey = s.axis.y.abs() * s.half_len + n.y.abs() * 0.5 * s.thick + margin;
+            let (hx, hy) = s.half_extents();
+            let (ex, ey) = (hx + margin, hy + margin);
             (
                 s.center.x - ex,
                 s.center.x + ex,
@@ -172,7 +171,7 @@ impl CellGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dem::geometry::segment::V2;
+    use crate::dem::geometry::segment::{closest_points, V2};
     use crate::dem::rng::Rng;
 
     #[test]
@@ -210,9 +209,8 @@ mod tests {
         let b: Vec<_> = segs
             .iter()
             .map(|s| {
-                let n = s.normal();
-                let ex = s.axis.x.abs() * s.half_len + n.x.abs() * 0.5 * s.thick + margin;
-                let ey = s.axis.y.abs() * s.half_len + n.y.abs() * 0.5 * s.thick + margin;
+                let (hx, hy) = s.half_extents();
+                let (ex, ey) = (hx + margin, hy + margin);
                 (s.center, ex, ey)
             })
             .collect();
@@ -261,6 +259,27 @@ mod tests {
                 overlaps.iter().all(|p| got.binary_search(p).is_ok()),
                 "round {round}: an overlapping pair is missing"
             );
+            // Every pair whose rounded rectangles come within the reach (2 × margin, as the
+            // neighbour list uses them) is a candidate, end caps included.
+            let images: &[f64] = if width.is_some() {
+                &[-1.0, 0.0, 1.0]
+            } else {
+                &[0.0]
+            };
+            for i in 0..n {
+                for j in i + 1..n {
+                    let near = images.iter().any(|&k| {
+                        let mut sj = segs[j];
+                        sj.center.x += k * w;
+                        let (pa, pb, _, _) = closest_points(&segs[i], &sj);
+                        (pb - pa).norm() - 0.5 * (segs[i].thick + sj.thick) <= 2.0 * margin
+                    });
+                    assert!(
+                        !near || got.binary_search(&(i as u32, j as u32)).is_ok(),
+                        "round {round}: pair ({i}, {j}) within reach is no candidate"
+                    );
+                }
+            }
         }
     }
 }

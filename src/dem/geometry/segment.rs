@@ -39,6 +39,16 @@ impl Segment {
         V2::new(-self.axis.y, self.axis.x)
     }
 
+    /// Half extents in x and y of the box around the rounded rectangle: the axis's own
+    /// extent plus the end caps' radius (half the thickness) in every direction, m.
+    pub fn half_extents(&self) -> (f64, f64) {
+        let r = 0.5 * self.thick;
+        (
+            self.axis.x.abs() * self.half_len + r,
+            self.axis.y.abs() * self.half_len + r,
+        )
+    }
+
     pub fn ends(&self) -> (V2, V2) {
         let d = self.axis * self.half_len;
         (self.center - d, self.center + d)
