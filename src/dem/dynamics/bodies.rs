@@ -87,6 +87,19 @@ pub struct Bond {
     pub k_bend: f64,
 }
 
+/// Add each joint's stiffness to the two segments it joins, for scalar masses: k_axial to the
+/// translational stiffness `k` (N/m²), k_bend + k_axial·a² to the rotational `kr` (N·m/m; a
+/// the segment's half length, m).
+pub fn add_joint_stiffness(bonds: &[Bond], half_len: &[f64], k: &mut [f64], kr: &mut [f64]) {
+    for b in bonds {
+        for i in [b.a as usize, b.b as usize] {
+            let half = half_len[i];
+            k[i] += b.k_axial;
+            kr[i] += b.k_bend + b.k_axial * half * half;
+        }
+    }
+}
+
 /// The oedometer cell: bottom platen at y = 0, top platen at y = `top`, lateral extent `width`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cell {

@@ -5,7 +5,7 @@
 //! conserves nothing by design; this one does none of that, so any drift in its total energy
 //! comes from the forces not being the gradient of the potential, or from the time step.
 
-use super::bodies::{Bodies, Bond};
+use super::bodies::{add_joint_stiffness, Bodies, Bond};
 use super::forces::Forces;
 use crate::dem::geometry::segment::V2;
 
@@ -27,13 +27,7 @@ impl FreeFlight {
         let n = bodies.len();
         let mut k = forces.stiff.clone();
         let mut kr = forces.rot_stiff.clone();
-        for b in bonds {
-            for i in [b.a as usize, b.b as usize] {
-                let half = bodies.half_len[i];
-                k[i] += b.k_axial;
-                kr[i] += b.k_bend + b.k_axial * half * half;
-            }
-        }
+        add_joint_stiffness(bonds, &bodies.half_len, &mut k, &mut kr);
         let c2 = (0.5 / factor).powi(2);
         let mass: Vec<f64> = k.iter().map(|&k| k.max(floor) * c2).collect();
         let inertia = (0..n)

@@ -12,7 +12,7 @@
 //! FIRE uses the scalar Σ k, joints included. The rotational inertia comes from the scalar
 //! Σ k |lever|².
 
-use super::bodies::{Bodies, Bond, Cell};
+use super::bodies::{add_joint_stiffness, Bodies, Bond, Cell};
 use super::chain::{BlockTri, M3, V3};
 use super::forces::{Forces, Sym2};
 use crate::dem::geometry::segment::V2;
@@ -308,13 +308,7 @@ impl Integrator {
         if !cundall {
             self.k_all.extend_from_slice(&forces.stiff);
             self.kr_all.extend_from_slice(&forces.rot_stiff);
-            for b in bonds {
-                for k in [b.a as usize, b.b as usize] {
-                    let half = bodies.half_len[k];
-                    self.k_all[k] += b.k_axial;
-                    self.kr_all[k] += b.k_bend + b.k_axial * half * half;
-                }
-            }
+            add_joint_stiffness(bonds, &bodies.half_len, &mut self.k_all, &mut self.kr_all);
         }
         for i in 0..n {
             // A body whose mass rises keeps its momentum, not its velocity: mass scaling must
