@@ -19,7 +19,6 @@ pub struct CellGrid {
     ncell: usize,
     nx: usize,
     periodic: bool,
-    pairs: Vec<(u32, u32)>,
 }
 
 /// Scratch of [`CellGrid::later`].
@@ -145,32 +144,30 @@ impl CellGrid {
             }
         }
     }
-
-    /// Candidate pairs (i < j, sorted) that share a cell, each box inflated by `margin` (m).
-    /// `width` is the periodic box width in x (None: no wrapping).
-    pub fn candidates(
-        &mut self,
-        segs: &[Segment],
-        margin: f64,
-        cell: f64,
-        width: Option<f64>,
-    ) -> &[(u32, u32)] {
-        self.bin(segs, margin, cell, width);
-        let mut pairs = std::mem::take(&mut self.pairs);
-        pairs.clear();
-        let (mut g, mut js) = (Gather::default(), Vec::new());
-        for i in 0..segs.len() {
-            self.later(i, &mut g, &mut js);
-            pairs.extend(js.iter().map(|&j| (i as u32, j)));
-        }
-        self.pairs = pairs;
-        &self.pairs
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Candidate pairs (i < j, sorted) that share a cell, each box inflated by `margin` (m);
+    /// `width` is the periodic box width in x (None: no wrapping).
+    fn candidates(
+        g: &mut CellGrid,
+        segs: &[Segment],
+        margin: f64,
+        cell: f64,
+        width: Option<f64>,
+    ) -> Vec<(u32, u32)> {
+        g.bin(segs, margin, cell, width);
+        let mut pairs = Vec::new();
+        let (mut gather, mut js) = (Gather::default(), Vec::new());
+        for i in 0..segs.len() {
+            g.later(i, &mut gather, &mut js);
+            pairs.extend(js.iter().map(|&j| (i as u32, j)));
+        }
+        pairs
+    }
     use crate::dem::geometry::segment::{closest_points, V2};
     use crate::dem::rng::Rng;
 
@@ -182,9 +179,9 @@ mod tests {
             Segment::new(V2::new(0.5, 0.5), 0.0, 0.02, 0.01),
         ];
         let mut g = CellGrid::default();
-        let p = g.candidates(&segs, 0.03, 0.1, Some(1.0)).to_vec();
+        let p = candidates(&mut g, &segs, 0.03, 0.1, Some(1.0));
         assert_eq!(p, vec![(0, 1)]);
-        let p = g.candidates(&segs, 0.03, 0.1, None).to_vec();
+        let p = candidates(&mut g, &segs, 0.03, 0.1, None);
         assert!(p.is_empty());
     }
 
@@ -252,7 +249,7 @@ mod tests {
             let margin = 0.02 + 0.05 * rng.uniform();
             let cell = 2.0 * margin + 0.25 * longest;
             let width = (round % 2 == 0).then_some(w);
-            let got = g.candidates(&segs, margin, cell, width).to_vec();
+            let got = candidates(&mut g, &segs, margin, cell, width);
             assert_eq!(got, shared_cell_pairs(&g, n), "round {round}");
             let overlaps = box_overlaps(&segs, margin, width);
             assert!(
