@@ -559,7 +559,9 @@ impl Forces {
         }
         for c in self.contacts.iter().filter(|c| c.n > 0) {
             self.max_overlap_ratio = self.max_overlap_ratio.max(c.overlap_ratio);
-            self.potential += c.energy;
+            if self.track_energy {
+                self.potential += c.energy;
+            }
         }
         self.bond_force.clear();
         for b in bonds {
@@ -572,7 +574,10 @@ impl Forces {
             let f = (pc - pa) * b.k_axial;
             let bend = wrap_angle(bodies.angle[c] - bodies.angle[a]);
             let m = b.k_bend * bend;
-            self.potential += 0.5 * (b.k_axial * (pc - pa).norm_squared() + b.k_bend * bend * bend);
+            if self.track_energy {
+                self.potential +=
+                    0.5 * (b.k_axial * (pc - pa).norm_squared() + b.k_bend * bend * bend);
+            }
             self.bond_force.push((f, m));
             self.force[a] += f;
             self.force[c] -= f;
@@ -1003,7 +1008,9 @@ fn body_pass(
         let mut push = |delta: f64, wn: V2| {
             out.wall_gap = out.wall_gap.min(-delta);
             if delta > 0.0 {
-                out.potential += 0.5 * kn * delta * delta;
+                if energy {
+                    out.potential += 0.5 * kn * delta * delta;
+                }
                 let f = -wn * (kn * delta);
                 let lever = e - si.center;
                 out.f += f;
