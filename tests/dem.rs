@@ -118,6 +118,49 @@ fn inclined_plates_obey_newtons_third_law() {
     assert!(f.torque[1].abs() > 0.0);
 }
 
+/// A contact that slips still weighs its tangential spring in the body's stiffness, from which
+/// density scaling sets the mass: the spring takes hold again the moment the slip reverses, and
+/// a plate standing on its end, made light along the face it slides on, overshot by its whole
+/// step cap every step and slid back and forth at the Coulomb limit for 40 000 steps.
+#[test]
+fn a_slipping_contact_keeps_its_tangential_stiffness_in_the_mass() {
+    let t = Materials::from_spec(&JobSpec::default())
+        .mineral(M)
+        .particle_thickness();
+    // Plate b stands on its end on plate a's upper face, overlapping by 1 % of a thickness.
+    let (mut b, cell, tables, ff) = two_plates(
+        std::f64::consts::FRAC_PI_2,
+        V2::new(20e-9, 100e-9 + 0.99 * t),
+    );
+    let mut inter = Interactions::default();
+    inter.update(&b, &cell, &ff);
+    let along = |b: &Bodies, inter: &mut Interactions| {
+        let mut f = Forces::default();
+        f.compute(b, &[], &cell, &tables, &ff, inter);
+        (f.stiff_t[1].xx, f.force[1].x)
+    };
+    let (k_stick, f_stick) = along(&b, &mut inter);
+    // Sliding along a's face, far past the Coulomb limit in one step.
+    b.vel[1] = V2::new(1e-9, 0.0);
+    let (k_slip, f_slip) = along(&b, &mut inter);
+    let (k_n, k_s) = ff.contact_stiffness(t);
+    let f_n = k_n * 0.01 * t;
+    assert!(
+        f_stick.abs() < 1e-9 * f_n,
+        "at rest, no friction: {f_stick}"
+    );
+    assert!(
+        (f_slip + ff.mu * f_n).abs() < 1e-6 * f_n,
+        "slipping at the Coulomb limit: {f_slip} against {}",
+        -ff.mu * f_n
+    );
+    assert!(k_stick >= k_s, "{k_stick}");
+    assert!(
+        (k_slip - k_stick).abs() <= 1e-12 * k_stick,
+        "{k_slip} {k_stick}"
+    );
+}
+
 /// How a released assembly keeps its energy: damping and friction off, fixed masses (density
 /// scaling for `factor`, never below four contact stiffnesses), leapfrog, platens held, for
 /// `steps` steps after displacing body i across its faces by `shift[i]` (m). Returns the

@@ -17,8 +17,11 @@ use crate::dem::pairs::PairTables;
 /// Below this |sin| of the angle between two axes a contact gets the two-point manifold.
 const PARALLEL_SIN: f64 = 0.26;
 
-/// One force of a contact: `f` acts on j (−f on i) at the given levers, with tangent stiffness
-/// `k` (N/m²) along the unit direction `dir`.
+/// One force of a contact: `f` acts on j (−f on i) at the given levers, with stiffness `k`
+/// (N/m²) along the unit direction `dir`. For the tangential spring `k` is k_s even while it
+/// slips: density scaling sets the masses from it, and the spring takes hold again as soon as
+/// the slip reverses (a body made light by a slip of stiffness 0 overshot and slid back and
+/// forth at the Coulomb limit for as long as it was loaded).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Part {
     pub f: V2,
@@ -218,7 +221,7 @@ pub fn contact(
         f: that * fs,
         lever_i,
         lever_j,
-        k: if stick { ks } else { 0.0 },
+        k: ks,
         dir: that,
     };
     out.n += 1;
