@@ -2,8 +2,8 @@
 //! it buys in accuracy of Cc, Cs and the e–log σ′ curve.
 //!
 //! The reference scene (50 % montmorillonite, random fabric, seed 1) runs on a ladder of rungs,
-//! each changing one knob of the base setting (base particles, tolerance 1e-4, default strips,
-//! time-step factor 0.2, FIRE), plus the theory model. The errors are measured against a dedicated
+//! each changing one knob of the base setting (base particles, the job spec's defaults otherwise:
+//! see [`settings`]), plus the theory model. The errors are measured against a dedicated
 //! **reference rung** at the finest settings of the ladder: particles ×4 with tolerance 1e-5, the
 //! other knobs at their defaults. Every DEM run uses one solver thread and the runs are
 //! sequential, so each wall time is that of one run alone.
@@ -175,6 +175,25 @@ pub fn base_spec(opts: &Options) -> JobSpec {
     s
 }
 
+/// The solver settings of a rung in words: tolerance, strips per face, time-step factor, scheme.
+pub fn settings(s: &JobSpec) -> String {
+    let strips = s
+        .solver
+        .strips_per_face
+        .map_or("default strips".to_string(), |n| {
+            format!("{n} strips per face")
+        });
+    let scheme = match s.solver.scheme {
+        Scheme::Cundall => "Cundall damping",
+        Scheme::Fire => "FIRE",
+    };
+    format!(
+        "tol {:.0e}, {strips}, dt {}, {scheme}",
+        s.solver.tolerance,
+        s.solver.time_step_factor()
+    )
+}
+
 fn scaled(p: u32, f: f64) -> u32 {
     ((p as f64 * f).round() as u32).max(1)
 }
@@ -200,10 +219,7 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
                 s.solver.tolerance = 1e-5;
             },
         ),
-        with(
-            format!("base: {p} particles, tol 1e-4, default strips, dt 0.2, fire"),
-            &|_| {},
-        ),
+        with(format!("base: {p} particles, {}", settings(&base)), &|_| {}),
     ];
     for (label, f) in [("¼", 0.25), ("½", 0.5), ("2", 2.0), ("4", 4.0)] {
         rungs.push(with(
@@ -221,14 +237,20 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
             s.solver.strips_per_face = Some(n)
         }));
     }
-    for dt in [0.1, 0.3] {
+    let dt0 = base.solver.time_step_factor();
+    for dt in [0.5 * dt0, 1.5 * dt0] {
         rungs.push(with(format!("time-step factor {dt}"), &|s| {
             s.solver.time_step_factor = Some(dt)
         }));
     }
     // The other relaxation scheme, at its own default time-step factor.
-    rungs.push(with("scheme fire".into(), &|s| {
-        s.solver.scheme = Scheme::Fire
+    let other = match base.solver.scheme {
+        Scheme::Cundall => Scheme::Fire,
+        Scheme::Fire => Scheme::Cundall,
+    };
+    rungs.push(with(format!("scheme {}", other.name()), &|s| {
+        s.solver.scheme = other;
+        s.solver.time_step_factor = None;
     }));
     rungs.push(with("theory model".into(), &|s| s.model = Model::Theory));
     rungs
@@ -515,10 +537,10 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
          measured around each `dem::run` call.\n\n\
          Scene: model dem, 50 % montmorillonite, random fabric, seed 1, base {} particles, \
          loading {:?} kPa, unloading {:?} kPa, step budget {} per stage on every rung. \
-         Each rung changes one knob of the base; the **reference** is a dedicated rung at the \
-         finest settings of the ladder (particles ×4, tolerance 1e-5, default strips per face, \
-         time-step factor 0.2, FIRE). Errors are against the reference; \"–\" marks an index that \
-         is missing (or undefined) for that run.\n\n\
+         Each rung changes one knob of the base ({}); the **reference** is a dedicated rung \
+         with particles ×4 and tolerance 1e-5, the base's other settings unchanged. Errors are \
+         against the reference; \"–\" marks an index that is missing (or undefined) for that \
+         run.\n\n\
          {}\n{}\n{}\n![]({svg_name})\n",
         num_cpus::get(),
         num_cpus::get_physical(),
@@ -527,6 +549,7 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
         base.loading.stages_kpa,
         base.loading.unloading_kpa,
         base.solver.max_steps_per_stage,
+        settings(&base),
         table(&outcomes, &reference),
         spread(&seed_runs, &reference),
         notes(opts, &dem_outcomes, &reference, &seed_runs),
@@ -632,6 +655,11 @@ mod tests {
                 && r.spec.solver.threads == Some(1)
                 && r.spec.validate().is_ok()));
         assert_eq!(rungs[2].spec.sample.particles, 10);
+        // The base rung says what it runs, and the scheme rung runs the other scheme.
+        let base = &rungs[1];
+        assert!(base.name.contains(&settings(&base.spec)), "{}", base.name);
+        let scheme = rungs.iter().find(|r| r.name.starts_with("scheme")).unwrap();
+        assert_ne!(scheme.spec.solver.scheme, base.spec.solver.scheme);
         assert_eq!(rungs.last().unwrap().spec.model, Model::Theory);
         assert_eq!(seed_specs(&opts).len(), 2);
     }

@@ -100,6 +100,14 @@ pub enum Scheme {
 }
 
 impl Scheme {
+    /// The spec's name of the scheme.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::Fire => "fire",
+            Scheme::Cundall => "cundall",
+        }
+    }
+
     /// The time-step factor each scheme was measured best at (README): Cundall damping at 0.35,
     /// FIRE, whose own step grows to twice the base step, at 0.2.
     pub fn default_time_step_factor(self) -> f64 {
