@@ -31,24 +31,26 @@ pub struct Part {
     pub dir: V2,
 }
 
-/// The forces of one contact: up to two normal springs and the tangential spring.
+/// What every listed pair reports each step: its surface gap (negative when overlapping, m;
+/// beyond half the neighbour skin only a lower bound of it) and how many forces it carries.
+/// Most listed pairs are not in contact; their forces live apart, in [`ContactForces`], so the
+/// record that every pair writes, and the reduction reads for every pair, is 16 bytes, not 248.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ContactOut {
-    pub parts: [Part; 3],
-    pub n: usize,
-    /// Deepest overlap / thinner thickness.
-    pub overlap_ratio: f64,
-    /// Surface gap of the rounded rectangles (negative when overlapping), m; beyond half the
-    /// neighbour skin only a lower bound of it.
     pub gap: f64,
-    /// Energy stored in the springs, J/m: ½k_n δ² per normal spring, ½F_s²/k_s tangential.
-    pub energy: f64,
+    /// Forces in the pair's [`ContactForces`] (0: none, and those are stale).
+    pub n: u32,
 }
 
-impl ContactOut {
-    pub fn parts(&self) -> &[Part] {
-        &self.parts[..self.n]
-    }
+/// The forces of one contact: up to two normal springs and the tangential spring. Written
+/// only while the pair is in contact; read only where its [`ContactOut::n`] is above 0.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ContactForces {
+    pub parts: [Part; 3],
+    /// Deepest overlap / thinner thickness.
+    pub overlap_ratio: f64,
+    /// Energy stored in the springs, J/m: ½k_n δ² per normal spring, ½F_s²/k_s tangential.
+    pub energy: f64,
 }
 
 /// Closest point of the axis of `s` to the point p.
@@ -120,9 +122,8 @@ fn manifold(si: &Segment, sj: &Segment, half_t: f64, h_close: f64, closest: (V2,
     m
 }
 
-/// Mechanical contact of pair (i, j) with Coulomb friction, into `out` (its parts beyond
-/// `out.n` are left as they were: a far pair, most of the list, writes four numbers, not the
-/// whole record); updates the tangential history.
+/// Mechanical contact of pair (i, j) with Coulomb friction, into `out` and, while in contact,
+/// `cf` (its parts beyond `out.n` are left as they were); updates the tangential history.
 #[allow(clippy::too_many_arguments)]
 pub fn contact(
     (i, j, img): (usize, usize, i32),
@@ -133,13 +134,12 @@ pub fn contact(
     ff: &ForceField,
     tang: &mut f64,
     out: &mut ContactOut,
+    cf: &mut ContactForces,
 ) {
     out.n = 0;
-    out.overlap_ratio = 0.0;
-    out.energy = 0.0;
     let si = segs[i];
     let mut sj = segs[j];
-    sj.center = cell.image(bodies.pos[j], img);
+    sj.center = cell.image(sj.center, img);
     let half_t = 0.5 * (si.thick + sj.thick);
     // Most listed pairs are far from touching, and their gap only bounds the step cap, which
     // never exceeds a quarter of the skin: a lower bound beyond half the skin serves as well
@@ -157,6 +157,8 @@ pub fn contact(
         *tang = 0.0;
         return;
     }
+    cf.overlap_ratio = 0.0;
+    cf.energy = 0.0;
     let table = tables.get(bodies.mineral[i], bodies.mineral[j]);
     let m = manifold(&si, &sj, half_t, table.h_min, (pa, pb));
     let (pts, np) = (m.pts, m.n);
@@ -184,8 +186,8 @@ pub fn contact(
         let delta = half_t - d;
         let point = 0.5 * (p + q);
         let fn_ = kn * delta;
-        out.energy += 0.5 * kn * delta * delta;
-        out.parts[out.n] = Part {
+        cf.energy += 0.5 * kn * delta * delta;
+        cf.parts[out.n as usize] = Part {
             f: nhat * fn_,
             lever_i: point - si.center,
             lever_j: point - sj.center,
@@ -193,7 +195,7 @@ pub fn contact(
             dir: nhat,
         };
         out.n += 1;
-        out.overlap_ratio = out.overlap_ratio.max(delta / t_thin);
+        cf.overlap_ratio = cf.overlap_ratio.max(delta / t_thin);
         fn_sum += fn_;
         centre += point * fn_;
         normal += nhat * fn_;
@@ -215,9 +217,9 @@ pub fn contact(
     }
     *tang = fs;
     if ks > 0.0 {
-        out.energy += 0.5 * fs * fs / ks;
+        cf.energy += 0.5 * fs * fs / ks;
     }
-    out.parts[out.n] = Part {
+    cf.parts[out.n as usize] = Part {
         f: that * fs,
         lever_i,
         lever_j,

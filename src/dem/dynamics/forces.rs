@@ -12,10 +12,12 @@
 //! Per-body and per-pair work runs in parallel with rayon into fixed slots; the sums are then
 //! taken in slot order, so results do not depend on the thread count or schedule.
 
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+
 use rayon::prelude::*;
 
 use super::bodies::{Bodies, Bond, Cell};
-use super::contact::{contact, ContactOut};
+use super::contact::{contact, ContactForces, ContactOut};
 use crate::dem::geometry::cells::{CellGrid, Gather};
 use crate::dem::geometry::segment::{closest_points, cross, Facing, Segment, V2};
 use crate::dem::pairs::PairTables;
@@ -56,6 +58,19 @@ impl ForceField {
     }
 }
 
+/// One entry of a body's neighbour list: everything about the pair that the body's pass and
+/// its gather read, in one record (one write per entry when the list is built).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Neighbour {
+    /// The neighbour and the periodic image of it that this entry meets.
+    pub j: u32,
+    pub img: i32,
+    /// The entry of the same pair in the neighbour's list.
+    mirror: u32,
+    /// The pair's index in [`Interactions::pairs`].
+    pair: u32,
+}
+
 /// Neighbour list: candidate pairs within cut-off + skin, per-pair friction history.
 ///
 /// Positions are not wrapped into the periodic box; a pair is (i, j, k) where k is the periodic
@@ -67,11 +82,7 @@ pub struct Interactions {
     /// Tangential spring force of each pair (0 while out of contact), N/m.
     pub tangential: Vec<f64>,
     start: Vec<u32>,
-    nbr: Vec<(u32, i32)>,
-    /// For each neighbour entry, the index of the reverse entry (in the other body's list)
-    /// and of the pair.
-    mirror: Vec<u32>,
-    nbr_pair: Vec<u32>,
+    nbr: Vec<Neighbour>,
     ref_pos: Vec<V2>,
     ref_angle: Vec<f64>,
     grid: CellGrid,
@@ -191,19 +202,22 @@ impl Interactions {
         fill.extend_from_slice(&count[..n]);
         let m = 2 * self.pairs.len();
         self.nbr.clear();
-        self.nbr.resize(m, (0, 0));
-        self.mirror.clear();
-        self.mirror.resize(m, 0);
-        self.nbr_pair.clear();
-        self.nbr_pair.resize(m, 0);
+        self.nbr.resize(m, Neighbour::default());
         for (p, &(i, j, k)) in self.pairs.iter().enumerate() {
             let (ei, ej) = (fill[i as usize], fill[j as usize]);
-            self.nbr[ei as usize] = (j, k);
-            self.nbr[ej as usize] = (i, -k);
-            self.mirror[ei as usize] = ej;
-            self.mirror[ej as usize] = ei;
-            self.nbr_pair[ei as usize] = p as u32;
-            self.nbr_pair[ej as usize] = p as u32;
+            let pair = p as u32;
+            self.nbr[ei as usize] = Neighbour {
+                j,
+                img: k,
+                mirror: ej,
+                pair,
+            };
+            self.nbr[ej as usize] = Neighbour {
+                j: i,
+                img: -k,
+                mirror: ei,
+                pair,
+            };
             fill[i as usize] += 1;
             fill[j as usize] += 1;
         }
@@ -213,7 +227,7 @@ impl Interactions {
     }
 
     /// Neighbours of body i with the image of each, in increasing index order.
-    pub fn neighbours(&self, i: usize) -> &[(u32, i32)] {
+    pub fn neighbours(&self, i: usize) -> &[Neighbour] {
         &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
     }
 }
@@ -255,14 +269,14 @@ fn pairs_of(
     let gy2 = gy.max(0.0).powi(2);
     let ex = si.axis.x.abs() * si.half_len + sj0.axis.x.abs() * sj0.half_len;
     let k0 = if cell.periodic {
-        ((bodies.pos[i].x - bodies.pos[j].x) / cell.width).round() as i32
+        ((si.center.x - sj0.center.x) / cell.width).round() as i32
     } else {
         0
     };
     for &dk in images {
         let k = k0 + dk;
         let mut sj = *sj0;
-        sj.center = cell.image(bodies.pos[j], k);
+        sj.center = cell.image(sj0.center, k);
         let dx = (sj.center.x - si.center.x).abs();
         // An image farther in x than both half lengths and the reach cannot meet i (its
         // closest points are at least that far apart).
@@ -356,7 +370,8 @@ struct BodyOut {
     wall_gap: f64,
     /// Smallest surface gap to the top platen, m.
     top_gap: f64,
-    /// Reaction on each neighbour, in the order of `Interactions::neighbours(i)`.
+    /// Reactions on the neighbours its strips reach, in the order first reached (a handful
+    /// of the dozens listed); [`Forces::inbox`] says which neighbour entry each belongs to.
     reactions: Vec<Reaction>,
     /// Strip hits on neighbours.
     hits: u32,
@@ -387,8 +402,19 @@ enum Target {
     Wall(u8),
 }
 
+/// An empty [`Forces::inbox`] slot.
+const NO_REACTION: u32 = u32::MAX;
+
+/// Scratch of one thread's body passes: the two nearest hits of each strip, and where in
+/// [`BodyOut::reactions`] the reaction on each neighbour entry is (or [`NO_REACTION`]).
+#[derive(Debug, Default)]
+struct PassScratch {
+    best: Vec<Hit>,
+    slot: Vec<u32>,
+}
+
 /// Forces, torques and stiffnesses of one evaluation; scratch kept between steps.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub struct Forces {
     pub force: Vec<V2>,
     pub torque: Vec<f64>,
@@ -426,7 +452,16 @@ pub struct Forces {
     /// of every strip from each side, the platens' images, the contact springs and the joints.
     pub potential: f64,
     outs: Vec<BodyOut>,
+    /// One slot per neighbour entry (of body b, on neighbour i): where in i's
+    /// [`BodyOut::reactions`] the reaction of i's strips on b is. Body i's pass fills the slots
+    /// of its reactions (each slot has one writer, so the order of the passes does not
+    /// matter); b's gather reads its own entries in order and clears them, so every slot is
+    /// [`NO_REACTION`] between evaluations. The gather thus reads the few reactions that exist,
+    /// not one (zero) record per listed neighbour: most listed neighbours are out of reach.
+    inbox: Vec<AtomicU32>,
     contacts: Vec<ContactOut>,
+    /// The forces of each pair in contact, by pair (the others' entries are stale and unread).
+    contact_forces: Vec<ContactForces>,
     sums: Vec<BodySum>,
     /// Pose of every segment this evaluation (axis vectors computed once per step).
     segs: Vec<Segment>,
@@ -450,22 +485,33 @@ impl Forces {
         let segs: &[Segment] = &self.segs;
         let inter_ro: &Interactions = inter;
         let energy = self.track_energy;
-        self.outs
-            .par_iter_mut()
-            .enumerate()
-            .for_each_init(Vec::new, |best, (i, out)| {
+        let m = inter.nbr.len();
+        if self.inbox.len() != m {
+            self.inbox.clear();
+            self.inbox.resize_with(m, || AtomicU32::new(NO_REACTION));
+        }
+        let inbox: &[AtomicU32] = &self.inbox;
+        self.outs.par_iter_mut().enumerate().for_each_init(
+            PassScratch::default,
+            |scratch, (i, out)| {
                 let scene = (bodies, segs, cell, tables, ff, inter_ro);
-                body_pass(i, scene, energy, best, out);
-            });
-        self.contacts
-            .resize(inter.pairs.len(), ContactOut::default());
+                body_pass(i, scene, energy, scratch, inbox, out);
+            },
+        );
+        let np = inter.pairs.len();
+        self.contacts.resize(np, ContactOut::default());
+        // Only grown, never shrunk: a record is written when its pair touches, not before.
+        if self.contact_forces.len() < np {
+            self.contact_forces.resize(np, ContactForces::default());
+        }
         self.contacts
             .par_iter_mut()
+            .zip(self.contact_forces[..np].par_iter_mut())
             .zip(inter.tangential.par_iter_mut())
             .zip(inter.pairs.par_iter())
-            .for_each(|((out, tang), &(i, j, k))| {
+            .for_each(|(((out, cf), tang), &(i, j, k))| {
                 let pair = (i as usize, j as usize, k);
-                contact(pair, bodies, segs, cell, tables, ff, tang, out);
+                contact(pair, bodies, segs, cell, tables, ff, tang, out, cf);
             });
         self.reduce(bodies, bonds, inter);
     }
@@ -475,8 +521,8 @@ impl Forces {
     /// the sums do not depend on the thread count; then the joints and the platen totals.
     fn reduce(&mut self, bodies: &Bodies, bonds: &[Bond], inter: &Interactions) {
         let n = bodies.len();
-        let outs = &self.outs;
-        let contacts = &self.contacts;
+        let (outs, inbox) = (&self.outs, &self.inbox);
+        let (contacts, contact_forces) = (&self.contacts, &self.contact_forces);
         self.sums.resize(n, BodySum::default());
         self.sums.par_iter_mut().enumerate().for_each(|(b, s)| {
             let o = &outs[b];
@@ -493,22 +539,28 @@ impl Forces {
             let a2 = bodies.half_len[b].powi(2) / 3.0;
             let (lo, hi) = (inter.start[b] as usize, inter.start[b + 1] as usize);
             for e in lo..hi {
-                let i = inter.nbr[e].0 as usize;
-                let r = &outs[i].reactions[inter.mirror[e] as usize - inter.start[i] as usize];
-                s.f += r.f;
-                s.torque += r.torque;
-                s.stiff += r.stiff;
-                s.stiff_t = s.stiff_t.plus(r.stiff_t);
-                s.rot_stiff += r.stiff * a2;
-                s.scale += r.scale;
-                let p = inter.nbr_pair[e] as usize;
+                // A neighbour whose strips do not reach b leaves its slot empty: its reaction
+                // would be +0 in every field, and adding +0 to these sums (which start at +0
+                // and so are never −0) changes no bit.
+                let ix = inbox[e].load(Relaxed);
+                if ix != NO_REACTION {
+                    inbox[e].store(NO_REACTION, Relaxed);
+                    let r = &outs[inter.nbr[e].j as usize].reactions[ix as usize];
+                    s.f += r.f;
+                    s.torque += r.torque;
+                    s.stiff += r.stiff;
+                    s.stiff_t = s.stiff_t.plus(r.stiff_t);
+                    s.rot_stiff += r.stiff * a2;
+                    s.scale += r.scale;
+                }
+                let p = inter.nbr[e].pair as usize;
                 let c = &contacts[p];
                 s.min_gap = s.min_gap.min(c.gap);
                 if c.n == 0 {
                     continue;
                 }
                 let first = inter.pairs[p].0 as usize == b;
-                for part in c.parts() {
+                for part in &contact_forces[p].parts[..c.n as usize] {
                     let (f, lever) = if first {
                         (-part.f, part.lever_i)
                     } else {
@@ -557,10 +609,13 @@ impl Forces {
             self.max_overlap_ratio = self.max_overlap_ratio.max(o.overlap);
             evals += o.hits as u64;
         }
-        for c in self.contacts.iter().filter(|c| c.n > 0) {
-            self.max_overlap_ratio = self.max_overlap_ratio.max(c.overlap_ratio);
+        for (c, cf) in self.contacts.iter().zip(&self.contact_forces) {
+            if c.n == 0 {
+                continue;
+            }
+            self.max_overlap_ratio = self.max_overlap_ratio.max(cf.overlap_ratio);
             if self.track_energy {
-                self.potential += c.energy;
+                self.potential += cf.energy;
             }
         }
         self.bond_force.clear();
@@ -745,7 +800,8 @@ fn body_pass(
     i: usize,
     (bodies, segs, cell, tables, ff, inter): SceneRef,
     energy: bool,
-    best: &mut Vec<Hit>,
+    PassScratch { best, slot }: &mut PassScratch,
+    inbox: &[AtomicU32],
     out: &mut BodyOut,
 ) {
     out.f = V2::zeros();
@@ -761,8 +817,8 @@ fn body_pass(
     out.wall_gap = f64::INFINITY;
     out.top_gap = f64::INFINITY;
     out.reactions.clear();
-    out.reactions
-        .resize(inter.neighbours(i).len(), Reaction::default());
+    slot.clear();
+    slot.resize(inter.neighbours(i).len(), NO_REACTION);
     out.hits = 0;
     out.potential = 0.0;
     let si = segs[i];
@@ -773,9 +829,10 @@ fn body_pass(
     best.clear();
     best.resize(4 * k, NO_HIT);
     let mi = bodies.mineral[i];
-    for (e, &(j, img)) in inter.neighbours(i).iter().enumerate() {
+    let nbrs = inter.neighbours(i);
+    for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
         let ju = j as usize;
-        let rel = cell.image(bodies.pos[ju], img) - si.center;
+        let rel = cell.image(segs[ju].center, img) - si.center;
         let mut sj = segs[ju];
         sj.center = si.center + rel;
         let floor = -0.5 * si.thick.min(sj.thick);
@@ -907,8 +964,14 @@ fn body_pass(
                 Target::None => {}
                 Target::Body(j, img, e) => {
                     let ju = j as usize;
-                    let rel = cell.image(bodies.pos[ju], img) - si.center;
-                    let r = &mut out.reactions[e as usize];
+                    let rel = cell.image(segs[ju].center, img) - si.center;
+                    let e = e as usize;
+                    if slot[e] == NO_REACTION {
+                        slot[e] = out.reactions.len() as u32;
+                        out.reactions.push(Reaction::default());
+                        inbox[nbrs[e].mirror as usize].store(slot[e], Relaxed);
+                    }
+                    let r = &mut out.reactions[slot[e] as usize];
                     // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
                     // the end moves the cover (by ±1/Δs) and the centre of the covered part
                     // (by ½), and so the energy.
