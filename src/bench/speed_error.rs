@@ -427,9 +427,25 @@ pub fn plot(
     Ok(())
 }
 
-/// The notes under the table, from what the outcomes show.
-pub fn notes(opts: &Options, dem: &[&Outcome], reference: &Outcome, seeds: &[Outcome]) -> String {
+/// The notes under the table, from what the outcomes show. `sizes` are the rungs that differ
+/// from the base only in their particle count (the base among them), as (particles, outcome).
+pub fn notes(
+    opts: &Options,
+    dem: &[&Outcome],
+    reference: &Outcome,
+    seeds: &[Outcome],
+    sizes: &[(u32, &Outcome)],
+) -> String {
     let mut out = String::new();
+    if reference.converged < reference.stages {
+        out.push_str(&format!(
+            "* The reference itself converged {} of its {} stages: its Cc, Cs and curve are \
+             those of a budget-limited state, so the errors here are differences between runs, \
+             not distances from the converged answer.\n",
+            reference.converged, reference.stages
+        ));
+    }
+    out.push_str(&size_note(sizes, seeds));
     if opts.base_particles < 1000 {
         out.push_str(&format!(
             "* Scale: this run uses a base of {} particles, not the issue's 1000, so that the whole \
@@ -470,6 +486,46 @@ pub fn notes(opts: &Options, dem: &[&Outcome], reference: &Outcome, seeds: &[Out
         }
     }
     out
+}
+
+/// How Cc moves with the particle count, against the seed spread of Cc at the base: a range
+/// wider than twice that spread says the answer has not converged in the size of the sample.
+pub fn size_note(sizes: &[(u32, &Outcome)], seeds: &[Outcome]) -> String {
+    let mut pts: Vec<(u32, f64)> = sizes
+        .iter()
+        .filter_map(|&(n, o)| o.cc.filter(|c| c.is_finite()).map(|c| (n, c)))
+        .collect();
+    if pts.len() < 3 {
+        return String::new();
+    }
+    pts.sort_by_key(|p| p.0);
+    let list = pts
+        .iter()
+        .map(|(n, c)| format!("{n} → {c:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let (lo, hi) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.1), hi.max(p.1))
+        });
+    let sigma = mean_std(&seeds.iter().map(|o| o.cc).collect::<Vec<_>>()).map(|m| m.1);
+    let verdict = match sigma {
+        Some(s) if hi - lo > 2.0 * s => format!(
+            "its range ({:.4}) is {:.1} times the seed spread of Cc at the base (σ = {s:.4}): \
+             at these sizes the answer has not converged in the size of the sample, and the \
+             particle count, more than any other knob, decides it",
+            hi - lo,
+            (hi - lo) / s
+        ),
+        Some(s) => format!(
+            "its range ({:.4}) is within twice the seed spread of Cc at the base (σ = {s:.4}): \
+             no effect of the sample's size is resolved",
+            hi - lo
+        ),
+        None => "no seed spread to compare it with".into(),
+    };
+    format!("* Cc against the particle count (the rungs that change only it): {list}; {verdict}.\n")
 }
 
 /// Run the ladder, write the markdown report at `out` and its SVG beside it; return the markdown.
@@ -525,6 +581,16 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
         .map(|(_, o)| o)
         .chain(seed_runs.iter().skip(1))
         .collect();
+    let sizes: Vec<(u32, &Outcome)> = rungs
+        .iter()
+        .zip(&outcomes)
+        .filter(|(r, _)| {
+            let mut s = r.spec.clone();
+            s.sample.particles = base.sample.particles;
+            s == base
+        })
+        .map(|(r, o)| (r.spec.sample.particles, o))
+        .collect();
     let svg_name = svg
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -552,7 +618,7 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
         settings(&base),
         table(&outcomes, &reference),
         spread(&seed_runs, &reference),
-        notes(opts, &dem_outcomes, &reference, &seed_runs),
+        notes(opts, &dem_outcomes, &reference, &seed_runs, &sizes),
     );
     std::fs::write(out, &md).map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(md)
@@ -617,6 +683,23 @@ mod tests {
         assert_eq!(cell(None, fixed4), "–");
         assert_eq!(cell(Some(f64::NAN), fixed4), "–");
         assert_eq!(t.lines().count(), 4);
+    }
+
+    #[test]
+    fn the_size_note_compares_the_range_of_cc_with_the_seed_spread() {
+        let o = |cc| outcome("n", Some(cc), None, &[1.0]);
+        let (a, b, c) = (o(0.2), o(0.5), o(1.2));
+        let sizes = [(40, &c), (10, &a), (20, &b)];
+        let tight = [o(0.50), o(0.52), o(0.48)];
+        let note = size_note(&sizes, &tight);
+        assert!(
+            note.contains("10 → 0.2000, 20 → 0.5000, 40 → 1.2000"),
+            "{note}"
+        );
+        assert!(note.contains("has not converged"), "{note}");
+        let wide = [o(0.0), o(1.0), o(2.0)];
+        assert!(size_note(&sizes, &wide).contains("no effect"));
+        assert_eq!(size_note(&sizes[..2], &tight), "");
     }
 
     #[test]
