@@ -239,7 +239,9 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
     }
     let dt0 = base.solver.time_step_factor();
     for dt in [0.5 * dt0, 1.5 * dt0] {
-        rungs.push(with(format!("time-step factor {dt}"), &|s| {
+        // Rounded for the label: 1.5 × 0.35 prints as 0.5249999999999999.
+        let label = (dt * 1e4).round() / 1e4;
+        rungs.push(with(format!("time-step factor {label}"), &|s| {
             s.solver.time_step_factor = Some(dt)
         }));
     }
@@ -745,6 +747,12 @@ mod tests {
         assert_ne!(scheme.spec.solver.scheme, base.spec.solver.scheme);
         assert_eq!(rungs.last().unwrap().spec.model, Model::Theory);
         assert_eq!(seed_specs(&opts).len(), 2);
+        // Time-step labels are short decimals, not the round-off of 1.5 × 0.35.
+        let dts: Vec<&str> = rungs
+            .iter()
+            .filter_map(|r| r.name.strip_prefix("time-step factor "))
+            .collect();
+        assert_eq!(dts, ["0.175", "0.525"]);
     }
 
     #[test]
