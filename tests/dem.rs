@@ -118,6 +118,74 @@ fn inclined_plates_obey_newtons_third_law() {
     assert!(f.torque[1].abs() > 0.0);
 }
 
+/// Density scaling sets each body's mass from the stiffness the interaction loop reports, so
+/// that stiffness must bound the real one, also when plates meet at an angle: then a strip's
+/// ray length to the other face changes with the body's position and angle by 1/cos θ more
+/// than across the face (θ between ray and normal), and turning a tilted plate swings its end
+/// towards the other face. Weighed without it, the segments of plates meeting edge to face
+/// were too light and chattered at ratios of 1e-3 to 5e-3 for ever. Here the derivatives of
+/// each plate's force and torque in its own position and angle come from central differences:
+/// the spectral norm of the force Jacobian must not exceed the largest eigenvalue of the
+/// stiffness tensor, nor |∂τ/∂θ| the rotational stiffness of the inertia, max(k_θ, k a²/3).
+#[test]
+fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
+    let t = Materials::from_spec(&JobSpec::default())
+        .mineral(M)
+        .particle_thickness();
+    let largest = |k: claydem::dem::dynamics::forces::Sym2| {
+        let mean = 0.5 * (k.xx + k.yy);
+        mean + (0.25 * (k.xx - k.yy).powi(2) + k.xy * k.xy).sqrt()
+    };
+    for deg in [30.0f64, 60.0, 80.0, 85.0] {
+        // Plate B's lower corner 1 nm above the middle of plate A's face, B turned by `deg`.
+        let th = deg.to_radians();
+        let end = V2::new(0.0, 0.5 * t + 1e-9 + 0.5 * t * th.cos());
+        let offset = end + V2::new(th.cos(), th.sin()) * 100e-9;
+        let (b0, cell, tables, ff) = two_plates(th, offset);
+        let forces_at = |b: &Bodies| {
+            let mut inter = Interactions::default();
+            inter.update(b, &cell, &ff);
+            let mut f = Forces::default();
+            f.compute(b, &[], &cell, &tables, &ff, &mut inter);
+            f
+        };
+        let f0 = forces_at(&b0);
+        assert!(f0.force[0].norm() > 0.0, "{deg}°: the plates interact");
+        for i in 0..2 {
+            let h = 1e-12;
+            let mut jac = [[0.0; 2]; 2];
+            for (c, dir) in [V2::new(h, 0.0), V2::new(0.0, h)].into_iter().enumerate() {
+                let (mut bp, mut bm) = (b0.clone(), b0.clone());
+                bp.pos[i] += dir;
+                bm.pos[i] -= dir;
+                let df = (forces_at(&bp).force[i] - forces_at(&bm).force[i]) / (2.0 * h);
+                jac[0][c] = df.x;
+                jac[1][c] = df.y;
+            }
+            // Spectral norm of the 2×2 Jacobian: the root of the largest eigenvalue of JᵀJ.
+            let (a, b, c, d) = (jac[0][0], jac[0][1], jac[1][0], jac[1][1]);
+            let (p, q, r) = (a * a + c * c, a * b + c * d, b * b + d * d);
+            let norm = (0.5 * (p + r) + (0.25 * (p - r).powi(2) + q * q).sqrt()).sqrt();
+            let k_mass = largest(f0.stiff_t[i]);
+            assert!(
+                k_mass >= norm,
+                "{deg}°, plate {i}: stiffness {k_mass:.3e} < Jacobian norm {norm:.3e}"
+            );
+            let (mut bp, mut bm) = (b0.clone(), b0.clone());
+            let dth = 1e-6;
+            bp.angle[i] += dth;
+            bm.angle[i] -= dth;
+            let dtq = (forces_at(&bp).torque[i] - forces_at(&bm).torque[i]) / (2.0 * dth);
+            let k_rot = f0.rot_stiff[i].max(f0.stiff[i] * b0.half_len[i].powi(2) / 3.0);
+            assert!(
+                k_rot >= dtq.abs(),
+                "{deg}°, plate {i}: rotational stiffness {k_rot:.3e} < |∂τ/∂θ| {:.3e}",
+                dtq.abs()
+            );
+        }
+    }
+}
+
 /// A contact that slips still weighs its tangential spring in the body's stiffness, from which
 /// density scaling sets the mass: the spring takes hold again the moment the slip reverses, and
 /// a plate standing on its end, made light along the face it slides on, overshot by its whole

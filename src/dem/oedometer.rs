@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::dynamics::{Bodies, Cell, ForceField, Forces, Integrator, Interactions};
 use super::mineral::MineralKind;
 use super::pairs::{self, Materials, PairTables};
-use super::result::{Branch, JobResult, Progress, RunError, StagePoint};
+use super::result::{JobResult, Progress, RunError, StagePoint};
 use super::sample::{self, Sample};
 use super::spec::{JobSpec, Model, StripRule};
 use super::theory;
@@ -360,7 +360,6 @@ pub fn run(
         });
     }
     let (cc, cs) = theory::indices_of(&curve);
-    let _ = Branch::Loading;
     Ok(JobResult {
         model: Model::Dem,
         curve,

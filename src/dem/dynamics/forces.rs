@@ -1016,16 +1016,23 @@ fn body_pass(
                     // A strip that covers only part of its length changes its force as the
                     // cover changes, by P per unit length of sliding: a stiffness too.
                     let kc = if weight < 1.0 { 0.5 * p.abs() } else { 0.0 };
+                    // The ray's length λ to j's face changes with i's position along n_j/cos θ
+                    // (θ between the ray and j's normal), so the strip's stiffness is the
+                    // rank-one d ⊗ n_j·kk/cos θ, whose norm kk/cos θ ≤ kk(1 + |tan θ|) exceeds
+                    // kk once plates meet at an angle; |tan θ| = |dλ/dξ|. Weighed at kk
+                    // alone, grazing rays (plates meeting edge to face) made their bodies too
+                    // light, and they chattered at ratios of 1e-3 to 5e-3 for ever.
+                    let kg = kk * hit.lam1.abs();
                     out.stiff += kk;
                     out.stiff_t.add(kk, d);
-                    out.stiff_t.add_iso(kc);
-                    out.rot_stiff += kk * lever.norm_squared();
+                    out.stiff_t.add_iso(kc + kg);
+                    out.rot_stiff += (kk + kg) * lever.norm_squared();
                     out.scale += fm.abs();
                     r.f -= f;
                     r.torque += cross(at - rel, -f);
                     r.stiff += kk;
                     r.stiff_t.add(kk, d);
-                    r.stiff_t.add_iso(kc);
+                    r.stiff_t.add_iso(kc + kg);
                     r.scale += fm.abs();
                     out.hits += 1;
                     if j != last_partner {
