@@ -122,8 +122,8 @@ fn inclined_plates_obey_newtons_third_law() {
 /// that stiffness must bound the real one, also when plates meet at an angle: then a strip's
 /// ray length to the other face changes with the body's position and angle by 1/cos θ more
 /// than across the face (θ between ray and normal), and turning a tilted plate swings its end
-/// towards the other face. Weighed without it, the segments of plates meeting edge to face
-/// were too light and chattered at ratios of 1e-3 to 5e-3 for ever. Here the derivatives of
+/// towards the other face; without it a plate at 30° turned with |∂τ/∂θ| 1.3 times its
+/// rotational stiffness. Here the derivatives of
 /// each plate's force and torque in its own position and angle come from central differences:
 /// the spectral norm of the force Jacobian must not exceed the largest eigenvalue of the
 /// stiffness tensor, nor |∂τ/∂θ| the rotational stiffness of the inertia, max(k_θ, k a²/3).

@@ -1020,8 +1020,8 @@ fn body_pass(
                     // (θ between the ray and j's normal), so the strip's stiffness is the
                     // rank-one d ⊗ n_j·kk/cos θ, whose norm kk/cos θ ≤ kk(1 + |tan θ|) exceeds
                     // kk once plates meet at an angle; |tan θ| = |dλ/dξ|. Weighed at kk
-                    // alone, grazing rays (plates meeting edge to face) made their bodies too
-                    // light, and they chattered at ratios of 1e-3 to 5e-3 for ever.
+                    // alone, a plate meeting another at an angle was too light for the unit
+                    // step of density scaling (tests/dem.rs).
                     let kg = kk * hit.lam1.abs();
                     out.stiff += kk;
                     out.stiff_t.add(kk, d);
