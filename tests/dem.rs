@@ -2,6 +2,7 @@
 
 use std::sync::atomic::AtomicBool;
 
+use claydem::dem::dynamics::forces::Sym2;
 use claydem::dem::dynamics::{Bodies, Cell, ForceField, Forces, Interactions};
 use claydem::dem::geometry::segment::{cross, V2};
 use claydem::dem::mineral::MineralKind;
@@ -132,10 +133,6 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
     let t = Materials::from_spec(&JobSpec::default())
         .mineral(M)
         .particle_thickness();
-    let largest = |k: claydem::dem::dynamics::forces::Sym2| {
-        let mean = 0.5 * (k.xx + k.yy);
-        mean + (0.25 * (k.xx - k.yy).powi(2) + k.xy * k.xy).sqrt()
-    };
     for deg in [30.0f64, 60.0, 80.0, 85.0] {
         // Plate B's lower corner 1 nm above the middle of plate A's face, B turned by `deg`.
         let th = deg.to_radians();
@@ -164,9 +161,13 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
             }
             // Spectral norm of the 2×2 Jacobian: the root of the largest eigenvalue of JᵀJ.
             let (a, b, c, d) = (jac[0][0], jac[0][1], jac[1][0], jac[1][1]);
-            let (p, q, r) = (a * a + c * c, a * b + c * d, b * b + d * d);
-            let norm = (0.5 * (p + r) + (0.25 * (p - r).powi(2) + q * q).sqrt()).sqrt();
-            let k_mass = largest(f0.stiff_t[i]);
+            let jtj = Sym2 {
+                xx: a * a + c * c,
+                xy: a * b + c * d,
+                yy: b * b + d * d,
+            };
+            let norm = jtj.eigenvalues().0.sqrt();
+            let k_mass = f0.stiff_t[i].eigenvalues().0;
             assert!(
                 k_mass >= norm,
                 "{deg}°, plate {i}: stiffness {k_mass:.3e} < Jacobian norm {norm:.3e}"

@@ -334,6 +334,14 @@ impl Sym2 {
         V2::new(self.xx * v.x + self.xy * v.y, self.xy * v.x + self.yy * v.y)
     }
 
+    /// The two eigenvalues, larger first.
+    #[inline]
+    pub fn eigenvalues(self) -> (f64, f64) {
+        let mean = 0.5 * (self.xx + self.yy);
+        let r = (0.25 * (self.xx - self.yy).powi(2) + self.xy * self.xy).sqrt();
+        (mean + r, mean - r)
+    }
+
     /// self⁻¹·v, for a positive definite self.
     #[inline]
     pub fn solve(self, v: V2) -> V2 {

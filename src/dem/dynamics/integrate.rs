@@ -109,9 +109,7 @@ fn decayed(prev: Sym2, now: Sym2) -> Sym2 {
         xy: STIFF_DECAY * prev.xy - now.xy,
         yy: STIFF_DECAY * prev.yy - now.yy,
     };
-    let mean = 0.5 * (d.xx + d.yy);
-    let r = (0.25 * (d.xx - d.yy).powi(2) + d.xy * d.xy).sqrt();
-    let (hi, lo) = (mean + r, mean - r);
+    let (hi, lo) = d.eigenvalues();
     if lo >= 0.0 {
         return now.plus(d);
     }
