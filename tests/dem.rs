@@ -2,7 +2,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use claydem::dem::dynamics::forces::Sym2;
+use claydem::dem::dynamics::stiffness::Sym2;
 use claydem::dem::dynamics::{Bodies, Cell, ForceField, Forces, Interactions};
 use claydem::dem::geometry::segment::{cross, V2};
 use claydem::dem::mineral::MineralKind;

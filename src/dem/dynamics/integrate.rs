@@ -14,7 +14,8 @@
 
 use super::bodies::{add_joint_stiffness, Bodies, Bond, Cell};
 use super::chain::{BlockTri, M3, V3};
-use super::forces::{Forces, Sym2};
+use super::forces::Forces;
+use super::stiffness::Sym2;
 use crate::dem::geometry::segment::V2;
 use crate::dem::pairs::H_MIN;
 use crate::dem::spec::Scheme;

@@ -6,7 +6,11 @@ pub mod contact;
 pub mod energy;
 pub mod forces;
 pub mod integrate;
+pub mod neighbours;
+pub mod stiffness;
+mod strip;
 
 pub use bodies::{Bodies, Bond, Cell};
-pub use forces::{ForceField, Forces, Interactions};
+pub use forces::{ForceField, Forces};
 pub use integrate::Integrator;
+pub use neighbours::Interactions;

@@ -1,0 +1,517 @@
+//! Body i's own pass of the interaction loop: the strip rule of physics.md §5 (each strip casts
+//! a ray along its face normal and takes half the force of the first face it hits) against its
+//! neighbours and the platens or walls (mirror planes), and its contacts with the walls.
+
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+
+use super::bodies::{Bodies, Cell};
+use super::forces::ForceField;
+use super::neighbours::{Interactions, Neighbour};
+use super::stiffness::Sym2;
+use crate::dem::geometry::segment::{cross, Facing, Segment, V2};
+use crate::dem::pairs::PairTables;
+
+/// The force that body i's strips apply to one of its neighbours, summed over the strips.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Reaction {
+    pub(super) f: V2,
+    pub(super) torque: f64,
+    pub(super) stiff: f64,
+    pub(super) stiff_t: Sym2,
+    /// Sum of the strip forces' magnitudes, N/m.
+    pub(super) scale: f64,
+}
+
+/// What one body's own pass produces.
+#[derive(Debug, Clone, Default)]
+pub(super) struct BodyOut {
+    pub(super) f: V2,
+    pub(super) torque: f64,
+    pub(super) stiff: f64,
+    pub(super) stiff_t: Sym2,
+    pub(super) rot_stiff: f64,
+    pub(super) scale: f64,
+    pub(super) top_f: f64,
+    pub(super) top_stiff: f64,
+    pub(super) partners: u32,
+    pub(super) overlap: f64,
+    /// Smallest surface gap to a wall, m.
+    pub(super) wall_gap: f64,
+    /// Smallest surface gap to the top platen, m.
+    pub(super) top_gap: f64,
+    /// Reactions on the neighbours its strips reach, in the order first reached (a handful
+    /// of the dozens listed); `Forces::inbox` says which neighbour entry each belongs to.
+    pub(super) reactions: Vec<Reaction>,
+    /// Strip hits on neighbours.
+    pub(super) hits: u32,
+    /// Energy of its strips and wall contacts, J/m (when energy is tracked).
+    pub(super) potential: f64,
+}
+/// Where a strip's ray ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Target {
+    None,
+    /// A body, its periodic image and its place in the neighbour list.
+    Body(u32, i32, u32),
+    /// A wall by index: 0 bottom, 1 top, 2 left, 3 right.
+    Wall(u8),
+}
+
+/// An empty `Forces::inbox` slot.
+pub(super) const NO_REACTION: u32 = u32::MAX;
+
+/// Scratch of one thread's body passes: the two nearest hits of each strip, and where in
+/// [`BodyOut::reactions`] the reaction on each neighbour entry is (or [`NO_REACTION`]).
+#[derive(Debug, Default)]
+pub(super) struct PassScratch {
+    best: Vec<Hit>,
+    slot: Vec<u32>,
+}
+
+/// What one body's pass reads: bodies, their segments, cell, tables, laws, neighbour list.
+type SceneRef<'a> = (
+    &'a Bodies,
+    &'a [Segment],
+    &'a Cell,
+    &'a PairTables,
+    &'a ForceField,
+    &'a Interactions,
+);
+
+/// What a strip's ray meets: its distance λ, the target, the covered fraction of the strip,
+/// the position ξ (along the body's axis) of the centre of the covered part, dλ/dξ, and the
+/// ξ-interval [xlo, xhi] whose rays meet the target's face (unbounded for a wall).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Hit {
+    lam: f64,
+    target: Target,
+    cover: f64,
+    xi: f64,
+    lam1: f64,
+    xlo: f64,
+    xhi: f64,
+    /// The facing's taper (1 unless the ray runs nearly along the target's face) and its
+    /// derivative in the target's angle (the negative of that in i's angle).
+    taper: f64,
+    taper_d: f64,
+}
+
+const NO_HIT: Hit = Hit {
+    lam: f64::INFINITY,
+    target: Target::None,
+    cover: 0.0,
+    xi: 0.0,
+    lam1: 0.0,
+    xlo: f64::NEG_INFINITY,
+    xhi: f64::INFINITY,
+    taper: 1.0,
+    taper_d: 0.0,
+};
+
+/// The law at one hit: net pressure P (Pa), dP/dh (Pa/m), the energy per unit area W̃ the
+/// strip carries (J/m²; cos²·W for a platen's image), W itself, and the table's cut-off (m,
+/// in the hit's own λ for a body, in h = 2λ for a wall).
+#[derive(Debug, Clone, Copy, Default)]
+struct StripLaw {
+    p: f64,
+    dp: f64,
+    w: f64,
+    w_raw: f64,
+    h_cut: f64,
+}
+
+/// Evaluate the law of `hit` (energies only when `with_w`).
+fn strip_law(
+    hit: &Hit,
+    d: V2,
+    mi: crate::dem::mineral::MineralKind,
+    bodies: &Bodies,
+    tables: &PairTables,
+    with_w: bool,
+) -> StripLaw {
+    let (t, h, cos2) = match hit.target {
+        Target::None => return StripLaw::default(),
+        Target::Body(j, _, _) => (tables.get(mi, bodies.mineral[j as usize]), hit.lam, 1.0),
+        Target::Wall(w) => {
+            let c = d.dot(&wall_normal(w));
+            (tables.wall(mi), 2.0 * hit.lam, c * c)
+        }
+    };
+    let (p, dp) = t.eval(h);
+    let w_raw = if with_w { t.energy(h) } else { 0.0 };
+    let r = hit.taper;
+    StripLaw {
+        p: r * p,
+        dp: r * dp,
+        w: r * cos2 * w_raw,
+        w_raw,
+        h_cut: t.h_cut,
+    }
+}
+
+/// Below this |sin| between a ray and the target's axis the facing is dropped
+/// ([`Facing::between`]); up to [`TAPER_HI`] its strips fade in smoothly, so the strip energy
+/// has no step where a plate turns through the cut.
+const TAPER_LO: f64 = 0.05;
+const TAPER_HI: f64 = 0.1;
+
+/// Taper r of a facing whose rays run along `d` onto a face of axis `ub`, and ∂r/∂θ_b.
+fn taper(d: V2, ub: V2) -> (f64, f64) {
+    let den = cross(d, ub);
+    let x = den.abs();
+    if x >= TAPER_HI {
+        return (1.0, 0.0);
+    }
+    let t = ((x - TAPER_LO) / (TAPER_HI - TAPER_LO)).max(0.0);
+    let r = t * t * (3.0 - 2.0 * t);
+    // ∂den/∂θ_b = d·u_b.
+    let dr = 6.0 * t * (1.0 - t) / (TAPER_HI - TAPER_LO) * den.signum() * d.dot(&ub);
+    (r, dr)
+}
+
+/// Outward normal of wall `w` (0 bottom, 1 top, 2 left, 3 right).
+fn wall_normal(w: u8) -> V2 {
+    match w {
+        0 => V2::new(0.0, -1.0),
+        1 => V2::new(0.0, 1.0),
+        2 => V2::new(-1.0, 0.0),
+        _ => V2::new(1.0, 0.0),
+    }
+}
+
+/// The force of a moving cover edge: `g` = ∂E/∂ξ_e, where ξ_e = (e − c_i)·u is the position
+/// along i's axis of the ray through j's face corner e (`corner`, relative to i's centre;
+/// j's centre at `rel`). On i: g u at its centre and g (e × u); on j the opposite force and
+/// −g ((e − c_j) × u). The moments balance, as the energy does not change when the pair turns
+/// as one.
+fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, r: &mut Reaction) {
+    *f += u * g;
+    *torque += g * cross(corner, u);
+    r.f -= u * g;
+    r.torque -= g * cross(corner - rel, u);
+}
+
+/// Keep the two nearest hits of a strip (slot pair), nearest first.
+#[inline]
+fn offer(slots: &mut [Hit], h: Hit) {
+    if h.lam < slots[0].lam {
+        slots[1] = slots[0];
+        slots[0] = h;
+    } else if h.lam < slots[1].lam {
+        slots[1] = h;
+    }
+}
+
+/// Body i's own pass: its strips against neighbours and walls, and its wall contacts.
+///
+/// A strip partly covered by a neighbour's face takes the covered fraction of its force, so
+/// forces change continuously as plates slide past each other's ends; the part a nearer face
+/// leaves uncovered goes to the next face behind it.
+pub(super) fn body_pass(
+    i: usize,
+    (bodies, segs, cell, tables, ff, inter): SceneRef,
+    energy: bool,
+    PassScratch { best, slot }: &mut PassScratch,
+    inbox: &[AtomicU32],
+    out: &mut BodyOut,
+) {
+    out.f = V2::zeros();
+    out.torque = 0.0;
+    out.stiff = 0.0;
+    out.stiff_t = Sym2::default();
+    out.rot_stiff = 0.0;
+    out.scale = 0.0;
+    out.top_f = 0.0;
+    out.top_stiff = 0.0;
+    out.partners = 0;
+    out.overlap = 0.0;
+    out.wall_gap = f64::INFINITY;
+    out.top_gap = f64::INFINITY;
+    out.reactions.clear();
+    slot.clear();
+    slot.resize(inter.neighbours(i).len(), NO_REACTION);
+    out.hits = 0;
+    out.potential = 0.0;
+    let si = segs[i];
+    let (u, nrm) = (si.axis, si.normal());
+    let a = si.half_len;
+    let k = bodies.strips[i] as usize;
+    let ds = 2.0 * a / k as f64;
+    best.clear();
+    best.resize(4 * k, NO_HIT);
+    let mi = bodies.mineral[i];
+    let nbrs = inter.neighbours(i);
+    for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
+        let ju = j as usize;
+        let rel = cell.image(segs[ju].center, img) - si.center;
+        let mut sj = segs[ju];
+        sj.center = si.center + rel;
+        let floor = -0.5 * si.thick.min(sj.thick);
+        for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
+            let Some(f) = Facing::between(&si, &sj, rel, side) else {
+                continue;
+            };
+            let (taper, taper_d) = if ff.conservative {
+                taper(nrm * side, sj.axis)
+            } else {
+                (1.0, 0.0)
+            };
+            // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi].
+            let k_lo = ((f.xi_lo + a) / ds).floor().max(0.0) as usize;
+            let k_hi = (((f.xi_hi + a) / ds).ceil() as usize).min(k);
+            for s in k_lo..k_hi {
+                let x0 = -a + s as f64 * ds;
+                let lo = x0.max(f.xi_lo);
+                let hi = (x0 + ds).min(f.xi_hi);
+                if hi <= lo {
+                    continue;
+                }
+                let xi = 0.5 * (lo + hi);
+                let lam = f.lambda0 + f.lambda1 * xi;
+                if lam > floor {
+                    let base = 2 * (side_idx * k + s);
+                    offer(
+                        &mut best[base..base + 2],
+                        Hit {
+                            lam,
+                            target: Target::Body(j, img, e as u32),
+                            cover: (hi - lo) / ds,
+                            xi,
+                            lam1: f.lambda1,
+                            xlo: f.xi_lo,
+                            xhi: f.xi_hi,
+                            taper,
+                            taper_d,
+                        },
+                    );
+                }
+            }
+        }
+    }
+    // Walls: bottom (y = 0), top (y = top) and, without periodicity, x = 0 and x = width.
+    for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
+        let d = nrm * side;
+        let base_pt = si.center + nrm * (side * 0.5 * si.thick);
+        for s in 0..k {
+            let xi = -a + (s as f64 + 0.5) * ds;
+            let p = base_pt + u * xi;
+            let base = 2 * (side_idx * k + s);
+            let slots = &mut best[base..base + 2];
+            let mut consider = |lam: f64, w: u8| {
+                if lam > -0.5 * si.thick {
+                    offer(
+                        slots,
+                        Hit {
+                            lam,
+                            target: Target::Wall(w),
+                            cover: 1.0,
+                            xi,
+                            ..NO_HIT
+                        },
+                    );
+                }
+            };
+            if d.y < -1e-3 {
+                consider(-p.y / d.y, 0);
+            } else if d.y > 1e-3 {
+                consider((cell.top - p.y) / d.y, 1);
+            }
+            if !cell.periodic {
+                if d.x < -1e-3 {
+                    consider(-p.x / d.x, 2);
+                } else if d.x > 1e-3 {
+                    consider((cell.width - p.x) / d.x, 3);
+                }
+            }
+        }
+    }
+    let mut last_partner = u32::MAX;
+    for (idx, pair) in best.chunks_exact(2).enumerate() {
+        let side = if idx < k { 1.0 } else { -1.0 };
+        let d = nrm * side;
+        let face = nrm * (side * 0.5 * si.thick);
+        let x0 = -a + (idx % k) as f64 * ds;
+        // The strip's energy is ½Δs [c₀ W₀ + w₁ W₁] with w₁ = min(c₁, 1 − c₀): the part the
+        // nearest face leaves uncovered goes to the next one behind it. While it takes all of
+        // that part (screened), the nearest face's edges move the farther face's energy too.
+        let c0 = pair[0].cover;
+        let screened = pair[1].cover > 1.0 - c0;
+        // An end of a facing interval inside this strip, where j's face ends (not where i's
+        // own face does, at ±a).
+        let inside = |end: f64| end > x0 && end < x0 + ds && end.abs() < a;
+        let edges_in = |h: &Hit| inside(h.xlo) || inside(h.xhi);
+        let cons = ff.conservative;
+        let need_w = [
+            energy || (cons && (edges_in(&pair[0]) || pair[0].taper_d != 0.0)),
+            energy
+                || (cons
+                    && (edges_in(&pair[1])
+                        || (screened && edges_in(&pair[0]))
+                        || pair[1].taper_d != 0.0)),
+        ];
+        let mut law = [StripLaw::default(); 2];
+        for (rank, hit) in pair.iter().enumerate() {
+            law[rank] = strip_law(hit, d, mi, bodies, tables, need_w[rank]);
+        }
+        for (rank, hit) in pair.iter().enumerate() {
+            let weight = if rank == 0 {
+                c0
+            } else if screened {
+                1.0 - c0
+            } else {
+                hit.cover
+            };
+            if weight <= 0.0 || hit.target == Target::None {
+                continue;
+            }
+            let StripLaw { p, dp, w, .. } = law[rank];
+            let lam = hit.lam;
+            let lever = face + u * hit.xi;
+            let dsw = ds * weight;
+            if energy {
+                out.potential += 0.5 * w * dsw;
+            }
+            match hit.target {
+                Target::None => {}
+                Target::Body(j, img, e) => {
+                    let ju = j as usize;
+                    let rel = cell.image(segs[ju].center, img) - si.center;
+                    let e = e as usize;
+                    if slot[e] == NO_REACTION {
+                        slot[e] = out.reactions.len() as u32;
+                        out.reactions.push(Reaction::default());
+                        inbox[nbrs[e].mirror as usize].store(slot[e], Relaxed);
+                    }
+                    let r = &mut out.reactions[slot[e] as usize];
+                    // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
+                    // the end moves the cover (by ±1/Δs) and the centre of the covered part
+                    // (by ½), and so the energy.
+                    let own_cover = rank == 0 || !screened;
+                    for (end, sign) in [(hit.xlo, -1.0), (hit.xhi, 1.0)] {
+                        if !cons || !inside(end) {
+                            continue;
+                        }
+                        let mut dw = if own_cover { w } else { 0.0 };
+                        if rank == 0 && screened {
+                            dw -= law[1].w;
+                        }
+                        let g = 0.5 * (dw * sign - 0.5 * dsw * p * hit.lam1);
+                        let corner = face + u * end + d * (lam + hit.lam1 * (end - hit.xi));
+                        edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
+                    }
+                    if lam >= law[rank].h_cut {
+                        continue;
+                    }
+                    let fm = 0.5 * p * dsw;
+                    let at = lever + d * lam;
+                    let f = if cons {
+                        // The taper turns both plates (equal and opposite torques).
+                        let tq = 0.5 * dsw * law[rank].w_raw * hit.taper_d;
+                        out.torque += tq;
+                        r.torque -= tq;
+                        // The gradient of ½W(λ)Δs: λ is the ray's distance to j's face line,
+                        // so the force is normal to that face, P Δs / cos between the
+                        // normals, at the hit point.
+                        let nj = segs[ju].normal();
+                        let f = -nj * (fm / d.dot(&nj));
+                        out.torque += cross(at, f);
+                        f
+                    } else {
+                        // physics.md §5: P Δs along the ray.
+                        let f = -d * fm;
+                        out.torque += cross(lever, f);
+                        f
+                    };
+                    out.f += f;
+                    let kk = 0.5 * dp.abs() * dsw;
+                    // A strip that covers only part of its length changes its force as the
+                    // cover changes, by P per unit length of sliding: a stiffness too.
+                    let kc = if weight < 1.0 { 0.5 * p.abs() } else { 0.0 };
+                    // The ray's length λ to j's face changes with i's position along n_j/cos θ
+                    // (θ between the ray and j's normal), so the strip's stiffness is the
+                    // rank-one d ⊗ n_j·kk/cos θ, whose norm kk/cos θ ≤ kk(1 + |tan θ|) exceeds
+                    // kk once plates meet at an angle; |tan θ| = |dλ/dξ|. Weighed at kk
+                    // alone, a plate meeting another at an angle was too light for the unit
+                    // step of density scaling (tests/dem.rs).
+                    let kg = kk * hit.lam1.abs();
+                    out.stiff += kk;
+                    out.stiff_t.add(kk, d);
+                    out.stiff_t.add_iso(kc + kg);
+                    out.rot_stiff += (kk + kg) * lever.norm_squared();
+                    out.scale += fm.abs();
+                    r.f -= f;
+                    r.torque += cross(at - rel, -f);
+                    r.stiff += kk;
+                    r.stiff_t.add(kk, d);
+                    r.stiff_t.add_iso(kc + kg);
+                    r.scale += fm.abs();
+                    out.hits += 1;
+                    if j != last_partner {
+                        out.partners += 1;
+                        last_partner = j;
+                    }
+                }
+                Target::Wall(wall) => {
+                    let h = 2.0 * lam;
+                    if h >= law[rank].h_cut {
+                        continue;
+                    }
+                    let wn = wall_normal(wall);
+                    let c = d.dot(&wn);
+                    // The image's energy ½cos²·W(h)·Δs (h = 2λ = 2g/cos, g the strip's
+                    // distance from the wall): its gradient in g is P Δs cos along the wall
+                    // normal; turning the plate changes cos as well, a torque of its own.
+                    let f = -wn * (p * dsw * c);
+                    out.f += f;
+                    out.torque += cross(lever, f);
+                    if cons {
+                        out.torque -= dsw * cross(d, wn) * c * (law[rank].w_raw + p * lam);
+                    }
+                    let kk = 2.0 * dp.abs() * dsw * c * c;
+                    out.stiff += kk;
+                    out.stiff_t.add(kk, wn);
+                    out.rot_stiff += kk * lever.norm_squared();
+                    out.scale += f.norm();
+                    if wall == 1 {
+                        out.top_f -= f.y;
+                        out.top_stiff += kk;
+                    }
+                }
+            }
+        }
+    }
+    // Mechanical contact of the rounded ends with the walls (frictionless).
+    let (e1, e2) = si.ends();
+    let half_t = 0.5 * si.thick;
+    let (kn, _) = ff.contact_stiffness(si.thick);
+    for e in [e1, e2] {
+        out.top_gap = out.top_gap.min(cell.top - e.y - half_t);
+        let mut push = |delta: f64, wn: V2| {
+            out.wall_gap = out.wall_gap.min(-delta);
+            if delta > 0.0 {
+                if energy {
+                    out.potential += 0.5 * kn * delta * delta;
+                }
+                let f = -wn * (kn * delta);
+                let lever = e - si.center;
+                out.f += f;
+                out.torque += cross(lever, f);
+                out.stiff += kn;
+                out.stiff_t.add(kn, wn);
+                out.rot_stiff += kn * lever.norm_squared();
+                out.scale += f.norm();
+                out.overlap = out.overlap.max(delta / si.thick);
+                if wn.y > 0.5 {
+                    out.top_f -= f.y;
+                    out.top_stiff += kn;
+                }
+            }
+        };
+        push(half_t - e.y, V2::new(0.0, -1.0));
+        push(e.y + half_t - cell.top, V2::new(0.0, 1.0));
+        if !cell.periodic {
+            push(half_t - e.x, V2::new(-1.0, 0.0));
+            push(e.x + half_t - cell.width, V2::new(1.0, 0.0));
+        }
+    }
+}
