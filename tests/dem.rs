@@ -133,10 +133,15 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
     let t = Materials::from_spec(&JobSpec::default())
         .mineral(M)
         .particle_thickness();
-    for deg in [30.0f64, 60.0, 80.0, 85.0] {
-        // Plate B's lower corner 1 nm above the middle of plate A's face, B turned by `deg`.
+    let cases = [30.0f64, 60.0, 80.0, 85.0]
+        .into_iter()
+        .flat_map(|d| [(d, 1e-9), (d, 5e-9), (d, 15e-9)]);
+    for (deg, gap) in cases {
+        // Plate B's lower corner `gap` above the middle of plate A's face, B turned by `deg`:
+        // at the wider gaps more of B's rays are longer than their lever arms ξ, so the part
+        // λ tan θ of a ray's change in length as B turns (ξ + λ tan θ per radian) weighs more.
         let th = deg.to_radians();
-        let end = V2::new(0.0, 0.5 * t + 1e-9 + 0.5 * t * th.cos());
+        let end = V2::new(0.0, 0.5 * t + gap + 0.5 * t * th.cos());
         let offset = end + V2::new(th.cos(), th.sin()) * 100e-9;
         let (b0, cell, tables, ff) = two_plates(th, offset);
         let forces_at = |b: &Bodies| {
@@ -170,7 +175,7 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
             let k_mass = f0.stiff_t[i].eigenvalues().0;
             assert!(
                 k_mass >= norm,
-                "{deg}°, plate {i}: stiffness {k_mass:.3e} < Jacobian norm {norm:.3e}"
+                "{deg}°, gap {gap:e}, plate {i}: stiffness {k_mass:.3e} < Jacobian norm {norm:.3e}"
             );
             let (mut bp, mut bm) = (b0.clone(), b0.clone());
             let dth = 1e-6;
@@ -180,7 +185,7 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
             let k_rot = f0.rot_stiff[i].max(f0.stiff[i] * b0.half_len[i].powi(2) / 3.0);
             assert!(
                 k_rot >= dtq.abs(),
-                "{deg}°, plate {i}: rotational stiffness {k_rot:.3e} < |∂τ/∂θ| {:.3e}",
+                "{deg}°, gap {gap:e}, plate {i}: rotational stiffness {k_rot:.3e} < |∂τ/∂θ| {:.3e}",
                 dtq.abs()
             );
         }
@@ -443,35 +448,46 @@ fn parallel_stack_reproduces_theory() {
     }
 }
 
-/// Check 5 for fraction 0: a random kaolinite fabric (30 plates, seed 1, every other field at
-/// its default) reaches the equilibrium criteria of physics.md §6 at every one of the 13
+/// Check 5 for fraction 0: random kaolinite fabrics (30 plates, seeds 1–4, every other field
+/// at its default) reach the equilibrium criteria of physics.md §6 at every one of the 13
 /// default stages within the default budget; e falls on every loading stage and rises on every
 /// unloading stage; no contact overlaps a tenth of its thinner plate, even while the loose
-/// sample seats in the first stage. (Seed 2 still misses one unloading stage;
-/// montmorillonite fabrics do not converge at every stage yet; see the README.)
+/// sample seats in the first stage. (Montmorillonite fabrics do not converge at every stage
+/// yet; see the README.)
 #[test]
-fn a_random_kaolinite_fabric_converges_at_every_stage() {
-    let mut s = JobSpec::default();
-    s.model = Model::Dem;
-    s.mixture.montmorillonite_fraction = 0.0;
-    s.sample.particles = 30;
-    s.sample.seed = 1;
-    let r = run(&s);
-    assert_eq!(r.curve.len(), 13);
-    for p in &r.curve {
-        assert!(p.converged, "{p:?}");
-        assert!(p.max_overlap_ratio < 0.1, "{p:?}");
-    }
-    for w in r.curve.windows(2) {
-        let (a, b) = (&w[0], &w[1]);
-        if b.stress_kpa > a.stress_kpa {
-            assert!(b.void_ratio < a.void_ratio, "loading {a:?} -> {b:?}");
-        } else {
-            assert!(b.void_ratio > a.void_ratio, "unloading {a:?} -> {b:?}");
+fn random_kaolinite_fabrics_converge_at_every_stage() {
+    for seed in 1..=4 {
+        let mut s = JobSpec::default();
+        s.model = Model::Dem;
+        s.mixture.montmorillonite_fraction = 0.0;
+        s.sample.particles = 30;
+        s.sample.seed = seed;
+        let r = run(&s);
+        assert_eq!(r.curve.len(), 13);
+        for p in &r.curve {
+            assert!(p.converged, "seed {seed}: {p:?}");
+            assert!(p.max_overlap_ratio < 0.1, "seed {seed}: {p:?}");
         }
+        for w in r.curve.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            if b.stress_kpa > a.stress_kpa {
+                assert!(
+                    b.void_ratio < a.void_ratio,
+                    "seed {seed}: loading {a:?} -> {b:?}"
+                );
+            } else {
+                assert!(
+                    b.void_ratio > a.void_ratio,
+                    "seed {seed}: unloading {a:?} -> {b:?}"
+                );
+            }
+        }
+        let (cc, cs) = (r.cc.expect("Cc"), r.cs.expect("Cs"));
+        assert!(
+            cc.value > 0.0 && cs.value > 0.0,
+            "seed {seed}: {cc:?} {cs:?}"
+        );
     }
-    let (cc, cs) = (r.cc.expect("Cc"), r.cs.expect("Cs"));
-    assert!(cc.value > 0.0 && cs.value > 0.0, "{cc:?} {cs:?}");
 }
 
 fn small_random(seed: u64) -> JobSpec {
