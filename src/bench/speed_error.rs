@@ -237,6 +237,12 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
             s.solver.strips_per_face = Some(n)
         }));
     }
+    // A larger step budget: whether stages that end on the budget were near their equilibrium.
+    let budget = base.solver.max_steps_per_stage;
+    let more = budget.saturating_mul(5) / 2;
+    rungs.push(with(format!("step budget ×2.5 ({more})"), &|s| {
+        s.solver.max_steps_per_stage = more
+    }));
     let dt0 = base.solver.time_step_factor();
     for dt in [0.5 * dt0, 1.5 * dt0] {
         // Rounded for the label: 1.5 × 0.35 prints as 0.5249999999999999.
@@ -604,7 +610,7 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
          sequential, each DEM run on one solver thread (`solver.threads = 1`); wall time is \
          measured around each `dem::run` call.\n\n\
          Scene: model dem, 50 % montmorillonite, random fabric, seed 1, base {} particles, \
-         loading {:?} kPa, unloading {:?} kPa, step budget {} per stage on every rung. \
+         loading {:?} kPa, unloading {:?} kPa, step budget {} per stage on every rung but the one that raises it. \
          Each rung changes one knob of the base ({}); the **reference** is a dedicated rung \
          with particles ×4 and tolerance 1e-5, the base's other settings unchanged. Errors are \
          against the reference; \"–\" marks an index that is missing (or undefined) for that \
@@ -730,15 +736,18 @@ mod tests {
             ..Options::default()
         };
         let rungs = ladder(&opts);
-        assert_eq!(rungs.len(), 15);
+        assert_eq!(rungs.len(), 16);
         let reference = &rungs[0].spec;
         assert_eq!(reference.sample.particles, 160);
         assert_eq!(reference.solver.tolerance, 1e-5);
-        assert!(rungs
-            .iter()
-            .all(|r| r.spec.solver.max_steps_per_stage == 100
-                && r.spec.solver.threads == Some(1)
-                && r.spec.validate().is_ok()));
+        assert!(rungs.iter().all(|r| r.spec.solver.threads == Some(1)
+            && r.spec.validate().is_ok()
+            && r.spec.solver.max_steps_per_stage
+                == if r.name.starts_with("step budget") {
+                    250
+                } else {
+                    100
+                }));
         assert_eq!(rungs[2].spec.sample.particles, 10);
         // The base rung says what it runs, and the scheme rung runs the other scheme.
         let base = &rungs[1];
