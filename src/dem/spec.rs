@@ -243,7 +243,10 @@ pub struct SolverSpec {
     pub damping: f64,
     /// Equilibrium tolerance on the unbalanced-force ratio (physics.md §6).
     pub tolerance: f64,
-    /// Step budget per stage; a stage that hits it is reported as not converged.
+    /// Step budget per stage; a stage that hits it is reported as not converged. The default,
+    /// 50 000, converges 86 of 104 stages of eight 30-plate montmorillonite-bearing samples
+    /// where 20 000 converged 73, for 1.6 times the steps (README): the loose card-houses of
+    /// the first loading stages need more than 20 000 steps to seat.
     pub max_steps_per_stage: u64,
     /// Safety factor on the critical time step; `None` uses the scheme's own
     /// ([`Scheme::default_time_step_factor`]).
@@ -271,7 +274,7 @@ impl Default for SolverSpec {
             scheme: Scheme::Cundall,
             damping: 0.7,
             tolerance: 1e-4,
-            max_steps_per_stage: 20_000,
+            max_steps_per_stage: 50_000,
             time_step_factor: None,
             strips_per_face: None,
             friction_coefficient: 0.3,
