@@ -129,7 +129,7 @@ impl Scene {
         ))
     }
 
-    /// Set the stiffnesses for the peak stress `stress` (Pa) reached so far. Contact: the overlap at the largest
+    /// Set the stiffnesses for the stage stress `stress` (Pa). Contact: the overlap at the largest
     /// expected contact force (the stress over a whole plate) stays within max_overlap_ratio of
     /// the thinnest plate. Joints: a penalty that opens a joint by at most [`JOINT_TOL`] of a
     /// segment under the whole plate's load, capped by the layer's own E·t/l. Neither is
@@ -250,13 +250,14 @@ pub fn run(
     let mut curve = Vec::with_capacity(stages.len());
     let mut segment_steps = 0u64;
     let nbodies = scene.bodies.len() as u64;
-    let mut peak: f64 = 0.0;
     for (si, &(stress_kpa, branch)) in stages.iter().enumerate() {
         let stress = stress_kpa * 1e3;
-        // Contacts and joints keep the stiffness of the peak stress on unloading: the forces
-        // locked in at the peak must not push the overlaps past their bound.
-        peak = peak.max(stress);
-        scene.set_stage(peak);
+        // Contacts and joints take the stiffness of this stage's stress, on unloading too:
+        // the overlaps then stay near the same fraction of a plate at every stage, so the
+        // penalty springs give back no artificial swelling, and the masses (density scaling)
+        // stay as light as the stage allows. Forces locked in at the peak that overlap past
+        // the bound are caught at equilibrium by `stiffen_contacts`.
+        scene.set_stage(stress);
         scene.integrator.reset(&mut scene.bodies, &mut scene.cell);
         let mut e_hist: Vec<f64> = Vec::new();
         let mut steps = 0u64;
