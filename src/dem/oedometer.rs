@@ -30,7 +30,7 @@ const STALL_STEPS: u64 = 5000;
 const STALL_E: f64 = 1e-3;
 
 /// Watches a stage for a residual floor: the ratio not halving over [`STALL_STEPS`] while e
-/// stays put. Such floors are limit cycles that local damping at α 0.7 sustains among plates
+/// stays put. Some such floors are limit cycles that local damping at α 0.7 sustains among plates
 /// whose ray-rule forces are not conservative (tilted plates of a card-house): the sample
 /// neither moves nor settles. The equilibrium does not depend on the damping, so with
 /// `solver.stall_damping` set a stalled stage goes on under that stronger damping, and
