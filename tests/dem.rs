@@ -16,6 +16,17 @@ fn run(spec: &JobSpec) -> JobResult {
     dem::run(spec, &mut |_| {}, &AtomicBool::new(false)).expect("run succeeds")
 }
 
+/// A DEM spec of a random fabric: `particles` plates at montmorillonite mass fraction
+/// `fraction`, generated from `seed`; every other field at its default.
+fn random_spec(fraction: f64, particles: u32, seed: u64) -> JobSpec {
+    let mut s = JobSpec::default();
+    s.model = Model::Dem;
+    s.mixture.montmorillonite_fraction = fraction;
+    s.sample.particles = particles;
+    s.sample.seed = seed;
+    s
+}
+
 /// Two montmorillonite plates far from the platens, in a wide non-periodic cell.
 fn two_plates(angle_b: f64, offset: V2) -> (Bodies, Cell, PairTables, ForceField) {
     let spec = JobSpec::default();
@@ -282,10 +293,7 @@ fn released_energy(spec: &JobSpec, shift: &[f64], factor: f64, steps: usize) -> 
 #[test]
 fn a_released_random_assembly_keeps_its_energy_under_the_conservative_strip_rule() {
     use claydem::dem::spec::StripRule;
-    let mut spec = JobSpec::default();
-    spec.model = Model::Dem;
-    spec.mixture.montmorillonite_fraction = 0.5;
-    spec.sample.particles = 8;
+    let mut spec = random_spec(0.5, 8, 1);
     spec.van_der_waals = false;
     spec.solver.friction_coefficient = 0.0;
     spec.solver.strip_rule = StripRule::Conservative;
@@ -457,12 +465,7 @@ fn parallel_stack_reproduces_theory() {
 #[test]
 fn random_kaolinite_fabrics_converge_at_every_stage() {
     for seed in 1..=4 {
-        let mut s = JobSpec::default();
-        s.model = Model::Dem;
-        s.mixture.montmorillonite_fraction = 0.0;
-        s.sample.particles = 30;
-        s.sample.seed = seed;
-        let r = run(&s);
+        let r = run(&random_spec(0.0, 30, seed));
         assert_eq!(r.curve.len(), 13);
         for p in &r.curve {
             assert!(p.converged, "seed {seed}: {p:?}");
@@ -497,11 +500,7 @@ fn random_kaolinite_fabrics_converge_at_every_stage() {
 /// α 0.9 from there the ratio falls below 1e-9 within 8000 steps, at the same e.
 #[test]
 fn stall_damping_ends_a_limit_cycle_at_the_same_void_ratio() {
-    let mut s = JobSpec::default();
-    s.model = Model::Dem;
-    s.mixture.montmorillonite_fraction = 1.0;
-    s.sample.particles = 30;
-    s.sample.seed = 2;
+    let mut s = random_spec(1.0, 30, 2);
     // The largest stage sets the stiffness floor of the masses, so 1600 kPa stays in the
     // list for the first stage to run as in the default protocol.
     s.loading.stages_kpa = vec![10.0, 1600.0];
@@ -520,11 +519,7 @@ fn stall_damping_ends_a_limit_cycle_at_the_same_void_ratio() {
 }
 
 fn small_random(seed: u64) -> JobSpec {
-    let mut s = JobSpec::default();
-    s.model = Model::Dem;
-    s.mixture.montmorillonite_fraction = 0.5;
-    s.sample.particles = 30;
-    s.sample.seed = seed;
+    let mut s = random_spec(0.5, 30, seed);
     s.loading.stages_kpa = vec![20.0, 100.0];
     s.loading.unloading_kpa = vec![50.0];
     s.solver.max_steps_per_stage = 3000;
