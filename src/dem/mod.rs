@@ -34,13 +34,18 @@ pub fn run(
     spec.validate()?;
     match spec.model {
         Model::Theory => Ok(theory::run(spec)),
+        // The solve runs on a worker of its pool: called from outside one (the command line),
+        // every parallel loop of every step would otherwise be handed to the pool and waited
+        // for, a thread wake-up each.
         Model::Dem => match spec.solver.threads {
-            Some(n) => rayon::ThreadPoolBuilder::new()
-                .num_threads(n as usize)
+            None if rayon::current_thread_index().is_some() => {
+                oedometer::run(spec, progress, cancel)
+            }
+            threads => rayon::ThreadPoolBuilder::new()
+                .num_threads(threads.map_or_else(rayon::current_num_threads, |n| n as usize))
                 .build()
                 .map_err(|e| RunError::Failed(format!("thread pool: {e}")))?
                 .install(|| oedometer::run(spec, progress, cancel)),
-            None => oedometer::run(spec, progress, cancel),
         },
     }
 }

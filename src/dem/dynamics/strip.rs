@@ -60,12 +60,66 @@ enum Target {
 /// An empty `Forces::inbox` slot.
 pub(super) const NO_REACTION: u32 = u32::MAX;
 
-/// Scratch of one thread's body passes: the two nearest hits of each strip, and where in
-/// [`BodyOut::reactions`] the reaction on each neighbour entry is (or [`NO_REACTION`]).
+/// Scratch of one thread's body passes: the facings of the body being passed, the two nearest
+/// hits of each strip (as [`Offer`]s into those facings), and where in [`BodyOut::reactions`]
+/// the reaction on each neighbour entry is (or [`NO_REACTION`]).
 #[derive(Debug, Default)]
 pub(super) struct PassScratch {
-    best: Vec<Hit>,
+    facings: Vec<FacingRec>,
+    best: Vec<Offer>,
     slot: Vec<u32>,
+}
+
+/// What all the hits of one facing (a neighbour's face, or a wall) share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FacingRec {
+    target: Target,
+    lam1: f64,
+    xlo: f64,
+    xhi: f64,
+    taper: f64,
+    taper_d: f64,
+}
+
+/// One strip's hit while the nearest two are sought: what varies along the facing, and the
+/// facing's index in [`PassScratch::facings`] ([`NO_FACING`] for none). 32 bytes to a [`Hit`]'s 80,
+/// so the search over the dozens of facings moves little memory.
+#[derive(Debug, Clone, Copy)]
+struct Offer {
+    lam: f64,
+    cover: f64,
+    xi: f64,
+    facing: u32,
+}
+
+const NO_FACING: u32 = u32::MAX;
+
+const NO_OFFER: Offer = Offer {
+    lam: f64::INFINITY,
+    cover: 0.0,
+    xi: 0.0,
+    facing: NO_FACING,
+};
+
+impl Offer {
+    /// The full hit, with its facing's shared data.
+    #[inline]
+    fn expand(&self, facings: &[FacingRec]) -> Hit {
+        match facings.get(self.facing as usize) {
+            None => NO_HIT,
+            Some(f) => Hit {
+                lam: self.lam,
+                target: f.target,
+                cover: self.cover,
+                xi: self.xi,
+                lam1: f.lam1,
+                xlo: f.xlo,
+                xhi: f.xhi,
+                taper: f.taper,
+                taper_d: f.taper_d,
+            },
+        }
+    }
 }
 
 /// What one body's pass reads: bodies, their segments, cell, tables, laws, neighbour list.
@@ -193,7 +247,7 @@ fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, 
 
 /// Keep the two nearest hits of a strip (slot pair), nearest first.
 #[inline]
-fn offer(slots: &mut [Hit], h: Hit) {
+fn offer(slots: &mut [Offer], h: Offer) {
     if h.lam < slots[0].lam {
         slots[1] = slots[0];
         slots[0] = h;
@@ -211,7 +265,11 @@ pub(super) fn body_pass(
     i: usize,
     (bodies, segs, cell, tables, ff, inter): SceneRef,
     energy: bool,
-    PassScratch { best, slot }: &mut PassScratch,
+    PassScratch {
+        facings,
+        best,
+        slot,
+    }: &mut PassScratch,
     inbox: &[AtomicU32],
     out: &mut BodyOut,
 ) {
@@ -238,7 +296,8 @@ pub(super) fn body_pass(
     let k = bodies.strips[i] as usize;
     let ds = 2.0 * a / k as f64;
     best.clear();
-    best.resize(4 * k, NO_HIT);
+    best.resize(4 * k, NO_OFFER);
+    facings.clear();
     let mi = bodies.mineral[i];
     let nbrs = inter.neighbours(i);
     for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
@@ -251,14 +310,36 @@ pub(super) fn body_pass(
             let Some(f) = Facing::between(&si, &sj, rel, side) else {
                 continue;
             };
+            // λ is linear in ξ: a face behind the floor at both ends of the interval is
+            // behind it at every strip.
+            if f.lambda0 + f.lambda1 * f.xi_lo <= floor && f.lambda0 + f.lambda1 * f.xi_hi <= floor
+            {
+                continue;
+            }
             let (taper, taper_d) = if ff.conservative {
                 taper(nrm * side, sj.axis)
             } else {
                 (1.0, 0.0)
             };
-            // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi].
-            let k_lo = ((f.xi_lo + a) / ds).floor().max(0.0) as usize;
-            let k_hi = (((f.xi_hi + a) / ds).ceil() as usize).min(k);
+            let fidx = facings.len() as u32;
+            facings.push(FacingRec {
+                target: Target::Body(j, img, e as u32),
+                lam1: f.lambda1,
+                xlo: f.xi_lo,
+                xhi: f.xi_hi,
+                taper,
+                taper_d,
+            });
+            // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi] (truncation is
+            // the floor of a non-negative number, and the ceiling follows from it).
+            let k_lo = ((f.xi_lo + a) / ds).max(0.0) as usize;
+            let x_hi = (f.xi_hi + a) / ds;
+            let k_hi = if x_hi > 0.0 {
+                let t = x_hi as usize;
+                (if (t as f64) < x_hi { t + 1 } else { t }).min(k)
+            } else {
+                0
+            };
             for s in k_lo..k_hi {
                 let x0 = -a + s as f64 * ds;
                 let lo = x0.max(f.xi_lo);
@@ -272,23 +353,30 @@ pub(super) fn body_pass(
                     let base = 2 * (side_idx * k + s);
                     offer(
                         &mut best[base..base + 2],
-                        Hit {
+                        Offer {
                             lam,
-                            target: Target::Body(j, img, e as u32),
                             cover: (hi - lo) / ds,
                             xi,
-                            lam1: f.lambda1,
-                            xlo: f.xi_lo,
-                            xhi: f.xi_hi,
-                            taper,
-                            taper_d,
+                            facing: fidx,
                         },
                     );
                 }
             }
         }
     }
-    // Walls: bottom (y = 0), top (y = top) and, without periodicity, x = 0 and x = width.
+    // Walls: bottom (y = 0), top (y = top) and, without periodicity, x = 0 and x = width;
+    // facing w0 + w is wall w.
+    let w0 = facings.len() as u32;
+    for w in 0..4 {
+        facings.push(FacingRec {
+            target: Target::Wall(w),
+            lam1: NO_HIT.lam1,
+            xlo: NO_HIT.xlo,
+            xhi: NO_HIT.xhi,
+            taper: NO_HIT.taper,
+            taper_d: NO_HIT.taper_d,
+        });
+    }
     for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
         let d = nrm * side;
         let base_pt = si.center + nrm * (side * 0.5 * si.thick);
@@ -301,12 +389,11 @@ pub(super) fn body_pass(
                 if lam > -0.5 * si.thick {
                     offer(
                         slots,
-                        Hit {
+                        Offer {
                             lam,
-                            target: Target::Wall(w),
                             cover: 1.0,
                             xi,
-                            ..NO_HIT
+                            facing: w0 + w as u32,
                         },
                     );
                 }
@@ -326,7 +413,8 @@ pub(super) fn body_pass(
         }
     }
     let mut last_partner = u32::MAX;
-    for (idx, pair) in best.chunks_exact(2).enumerate() {
+    for (idx, offers) in best.chunks_exact(2).enumerate() {
+        let pair = [offers[0].expand(facings), offers[1].expand(facings)];
         let side = if idx < k { 1.0 } else { -1.0 };
         let d = nrm * side;
         let face = nrm * (side * 0.5 * si.thick);
@@ -349,18 +437,21 @@ pub(super) fn body_pass(
                         || (screened && edges_in(&pair[0]))
                         || pair[1].taper_d != 0.0)),
         ];
+        let weights = [c0, if screened { 1.0 - c0 } else { pair[1].cover }];
+        // A hit without weight needs no law, but for the energy the farther face's W takes
+        // away from the nearer one's edges when it is screened.
+        let needed = [
+            weights[0] > 0.0,
+            weights[1] > 0.0 || (cons && screened && edges_in(&pair[0])),
+        ];
         let mut law = [StripLaw::default(); 2];
         for (rank, hit) in pair.iter().enumerate() {
-            law[rank] = strip_law(hit, d, mi, bodies, tables, need_w[rank]);
+            if needed[rank] {
+                law[rank] = strip_law(hit, d, mi, bodies, tables, need_w[rank]);
+            }
         }
         for (rank, hit) in pair.iter().enumerate() {
-            let weight = if rank == 0 {
-                c0
-            } else if screened {
-                1.0 - c0
-            } else {
-                hit.cover
-            };
+            let weight = weights[rank];
             if weight <= 0.0 || hit.target == Target::None {
                 continue;
             }
