@@ -23,11 +23,15 @@ pub struct Row {
 }
 
 /// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`
-/// under `scheme` (at that scheme's default time-step factor).
+/// under `scheme` (at that scheme's default time-step factor), after `warmup` steps that are
+/// not timed. Without a warm-up the steps are those of the loose placement falling into its
+/// first stage, when plates move by the displacement cap and the list is rebuilt every few
+/// steps; a stage spends most of its steps later, settling slowly.
 pub fn throughput(
     particles: u32,
     threads: usize,
     steps: u64,
+    warmup: u64,
     scheme: Scheme,
 ) -> Result<Row, String> {
     let mut spec = JobSpec {
@@ -43,7 +47,9 @@ pub fn throughput(
     pool.install(|| {
         let (mut scene, _) = Scene::build(&spec).map_err(|e| e.to_string())?;
         let stress = spec.loading.stages_kpa[0] * 1e3;
-        scene.step(Some(stress));
+        for _ in 0..=warmup {
+            scene.step(Some(stress));
+        }
         let builds0 = scene.inter.builds;
         let start = Instant::now();
         let mut evals = 0u64;
@@ -80,16 +86,21 @@ pub fn scaling_exponent(rows: &[Row]) -> f64 {
 }
 
 /// The markdown report of a throughput sweep.
-pub fn report(particle_counts: &[u32], steps: u64, scheme: Scheme) -> Result<String, String> {
+pub fn report(
+    particle_counts: &[u32],
+    steps: u64,
+    warmup: u64,
+    scheme: Scheme,
+) -> Result<String, String> {
     let name = format!("{scheme:?}").to_lowercase();
     let mut out = format!(
-        "Relaxation scheme: {name}.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+        "Relaxation scheme: {name}; {steps} steps timed after {warmup} untimed.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();
     for &p in particle_counts {
-        let r1 = throughput(p, 1, steps, scheme)?;
-        let r2 = throughput(p, 2, steps, scheme)?;
+        let r1 = throughput(p, 1, steps, warmup, scheme)?;
+        let r2 = throughput(p, 2, steps, warmup, scheme)?;
         for r in [r1, r2] {
             out.push_str(&format!(
                 "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} |\n",

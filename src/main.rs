@@ -58,6 +58,10 @@ struct BenchArgs {
     /// Steps per measurement (throughput).
     #[arg(long, default_value_t = 200)]
     steps: u64,
+    /// Untimed steps before each measurement (throughput): 0 times the loose sample's fall
+    /// into its first stage, a few thousand the slow settling where a run spends most steps.
+    #[arg(long, default_value_t = 0, conflicts_with = "speed_error")]
+    warmup: u64,
     /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
     #[arg(long, value_enum, conflicts_with = "speed_error")]
     scheme: Option<SchemeArg>,
@@ -394,7 +398,8 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
 fn bench(a: BenchArgs) -> Result<(), String> {
     if !a.speed_error {
         let scheme = a.scheme.map_or_else(Scheme::default, Scheme::from);
-        return claydem::bench::report(&a.particles, a.steps, scheme).map(|t| println!("{t}"));
+        return claydem::bench::report(&a.particles, a.steps, a.warmup, scheme)
+            .map(|t| println!("{t}"));
     }
     if a.seeds == 0 {
         return Err("--seeds must be at least 1".into());
