@@ -307,12 +307,12 @@ paths:
         422 naming the parameter in `field`.
       parameters:
         - { name: montmorillonite_fraction, in: query, required: true, schema: { type: number, minimum: 0, maximum: 1 } }
-        - { name: concentration_mol_per_l, in: query, schema: { type: number } }
-        - { name: valence, in: query, schema: { type: integer } }
-        - { name: temperature_k, in: query, schema: { type: number } }
-        - { name: relative_permittivity, in: query, schema: { type: number } }
+        - { name: concentration_mol_per_l, in: query, schema: { type: number, minimum: 1.0e-7, maximum: 1 } }
+        - { name: valence, in: query, schema: { type: integer, minimum: 1, maximum: 3 } }
+        - { name: temperature_k, in: query, schema: { type: number, minimum: 250, maximum: 450 } }
+        - { name: relative_permittivity, in: query, schema: { type: number, minimum: 1, maximum: 200 } }
         - { name: boundary_condition, in: query, schema: { enum: [constant_potential, constant_charge] } }
-        - { name: particles, in: query, schema: { type: integer } }
+        - { name: particles, in: query, schema: { type: integer, minimum: 1, maximum: 1000000 } }
         - { name: fabric, in: query, schema: { enum: [random, parallel] } }
         - { name: refine, in: query, schema: { type: boolean, default: false } }
         - { name: seeds, in: query, schema: { type: integer, minimum: 1, maximum: 20, default: 1 } }
