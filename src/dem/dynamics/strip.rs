@@ -70,7 +70,10 @@ pub(super) struct PassScratch {
     slot: Vec<u32>,
 }
 
-/// What all the hits of one facing (a neighbour's face, or a wall) share.
+/// What all the hits of one facing (a neighbour's face, or a wall) share: the target, dλ/dξ,
+/// the ξ-interval [xlo, xhi] whose rays meet the target's face (unbounded for a wall), and the
+/// facing's taper (1 unless the rays run nearly along the target's face) with its derivative in
+/// the target's angle (the negative of that in i's angle).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct FacingRec {
     target: Target,
@@ -80,6 +83,15 @@ struct FacingRec {
     taper: f64,
     taper_d: f64,
 }
+
+const NO_FACING_REC: FacingRec = FacingRec {
+    target: Target::None,
+    lam1: 0.0,
+    xlo: f64::NEG_INFINITY,
+    xhi: f64::INFINITY,
+    taper: 1.0,
+    taper_d: 0.0,
+};
 
 /// One strip's hit while the nearest two are sought: what varies along the facing, and the
 /// facing's index in [`PassScratch::facings`] ([`NO_FACING`] for none). 32 bytes to a [`Hit`]'s 80,
@@ -105,20 +117,12 @@ impl Offer {
     /// The full hit, with its facing's shared data.
     #[inline]
     fn expand(&self, facings: &[FacingRec]) -> Hit {
-        match facings.get(self.facing as usize) {
-            None => NO_HIT,
-            Some(f) => Hit {
-                lam: self.lam,
-                target: f.target,
-                cover: self.cover,
-                xi: self.xi,
-                lam1: f.lam1,
-                xlo: f.xlo,
-                xhi: f.xhi,
-                taper: f.taper,
-                taper_d: f.taper_d,
-            },
-        }
+        facings.get(self.facing as usize).map_or(NO_HIT, |&on| Hit {
+            lam: self.lam,
+            cover: self.cover,
+            xi: self.xi,
+            on,
+        })
     }
 }
 
@@ -132,34 +136,21 @@ type SceneRef<'a> = (
     &'a Interactions,
 );
 
-/// What a strip's ray meets: its distance λ, the target, the covered fraction of the strip,
-/// the position ξ (along the body's axis) of the centre of the covered part, dλ/dξ, and the
-/// ξ-interval [xlo, xhi] whose rays meet the target's face (unbounded for a wall).
+/// What a strip's ray meets: its distance λ, the covered fraction of the strip, the position
+/// ξ (along the body's axis) of the centre of the covered part, and the facing it belongs to.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Hit {
     lam: f64,
-    target: Target,
     cover: f64,
     xi: f64,
-    lam1: f64,
-    xlo: f64,
-    xhi: f64,
-    /// The facing's taper (1 unless the ray runs nearly along the target's face) and its
-    /// derivative in the target's angle (the negative of that in i's angle).
-    taper: f64,
-    taper_d: f64,
+    on: FacingRec,
 }
 
 const NO_HIT: Hit = Hit {
     lam: f64::INFINITY,
-    target: Target::None,
     cover: 0.0,
     xi: 0.0,
-    lam1: 0.0,
-    xlo: f64::NEG_INFINITY,
-    xhi: f64::INFINITY,
-    taper: 1.0,
-    taper_d: 0.0,
+    on: NO_FACING_REC,
 };
 
 /// The law at one hit: net pressure P (Pa), dP/dh (Pa/m), the energy per unit area W̃ the
@@ -183,7 +174,7 @@ fn strip_law(
     tables: &PairTables,
     with_w: bool,
 ) -> StripLaw {
-    let (t, h, cos2) = match hit.target {
+    let (t, h, cos2) = match hit.on.target {
         Target::None => return StripLaw::default(),
         Target::Body(j, _, _) => (tables.get(mi, bodies.mineral[j as usize]), hit.lam, 1.0),
         Target::Wall(w) => {
@@ -193,7 +184,7 @@ fn strip_law(
     };
     let (p, dp) = t.eval(h);
     let w_raw = if with_w { t.energy(h) } else { 0.0 };
-    let r = hit.taper;
+    let r = hit.on.taper;
     StripLaw {
         p: r * p,
         dp: r * dp,
@@ -370,11 +361,7 @@ pub(super) fn body_pass(
     for w in 0..4 {
         facings.push(FacingRec {
             target: Target::Wall(w),
-            lam1: NO_HIT.lam1,
-            xlo: NO_HIT.xlo,
-            xhi: NO_HIT.xhi,
-            taper: NO_HIT.taper,
-            taper_d: NO_HIT.taper_d,
+            ..NO_FACING_REC
         });
     }
     for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
@@ -427,15 +414,15 @@ pub(super) fn body_pass(
         // An end of a facing interval inside this strip, where j's face ends (not where i's
         // own face does, at ±a).
         let inside = |end: f64| end > x0 && end < x0 + ds && end.abs() < a;
-        let edges_in = |h: &Hit| inside(h.xlo) || inside(h.xhi);
+        let edges_in = |h: &Hit| inside(h.on.xlo) || inside(h.on.xhi);
         let cons = ff.conservative;
         let need_w = [
-            energy || (cons && (edges_in(&pair[0]) || pair[0].taper_d != 0.0)),
+            energy || (cons && (edges_in(&pair[0]) || pair[0].on.taper_d != 0.0)),
             energy
                 || (cons
                     && (edges_in(&pair[1])
                         || (screened && edges_in(&pair[0]))
-                        || pair[1].taper_d != 0.0)),
+                        || pair[1].on.taper_d != 0.0)),
         ];
         let weights = [c0, if screened { 1.0 - c0 } else { pair[1].cover }];
         // A hit without weight needs no law, but for the energy the farther face's W takes
@@ -452,7 +439,7 @@ pub(super) fn body_pass(
         }
         for (rank, hit) in pair.iter().enumerate() {
             let weight = weights[rank];
-            if weight <= 0.0 || hit.target == Target::None {
+            if weight <= 0.0 || hit.on.target == Target::None {
                 continue;
             }
             let StripLaw { p, dp, w, .. } = law[rank];
@@ -462,7 +449,7 @@ pub(super) fn body_pass(
             if energy {
                 out.potential += 0.5 * w * dsw;
             }
-            match hit.target {
+            match hit.on.target {
                 Target::None => {}
                 Target::Body(j, img, e) => {
                     let ju = j as usize;
@@ -478,7 +465,7 @@ pub(super) fn body_pass(
                     // the end moves the cover (by ±1/Δs) and the centre of the covered part
                     // (by ½), and so the energy.
                     let own_cover = rank == 0 || !screened;
-                    for (end, sign) in [(hit.xlo, -1.0), (hit.xhi, 1.0)] {
+                    for (end, sign) in [(hit.on.xlo, -1.0), (hit.on.xhi, 1.0)] {
                         if !cons || !inside(end) {
                             continue;
                         }
@@ -486,8 +473,8 @@ pub(super) fn body_pass(
                         if rank == 0 && screened {
                             dw -= law[1].w;
                         }
-                        let g = 0.5 * (dw * sign - 0.5 * dsw * p * hit.lam1);
-                        let corner = face + u * end + d * (lam + hit.lam1 * (end - hit.xi));
+                        let g = 0.5 * (dw * sign - 0.5 * dsw * p * hit.on.lam1);
+                        let corner = face + u * end + d * (lam + hit.on.lam1 * (end - hit.xi));
                         edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
                     }
                     if lam >= law[rank].h_cut {
@@ -497,7 +484,7 @@ pub(super) fn body_pass(
                     let at = lever + d * lam;
                     let f = if cons {
                         // The taper turns both plates (equal and opposite torques).
-                        let tq = 0.5 * dsw * law[rank].w_raw * hit.taper_d;
+                        let tq = 0.5 * dsw * law[rank].w_raw * hit.on.taper_d;
                         out.torque += tq;
                         r.torque -= tq;
                         // The gradient of ½W(λ)Δs: λ is the ray's distance to j's face line,
@@ -524,7 +511,7 @@ pub(super) fn body_pass(
                     // kk once plates meet at an angle; |tan θ| = |dλ/dξ|. Weighed at kk
                     // alone, a plate meeting another at an angle was too light for the unit
                     // step of density scaling (tests/dem.rs).
-                    let kg = kk * hit.lam1.abs();
+                    let kg = kk * hit.on.lam1.abs();
                     out.stiff += kk;
                     out.stiff_t.add(kk, d);
                     out.stiff_t.add_iso(kc + kg);
