@@ -23,8 +23,8 @@ pub struct Row {
 }
 
 /// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`
-/// under `scheme` (at that scheme's default time-step factor), after `warmup` steps that are
-/// not timed. Without a warm-up the steps are those of the loose placement falling into its
+/// under `scheme` (at that scheme's default time-step factor), after the first step (which
+/// builds the neighbour list) and `warmup` more, none of them timed. Without a warm-up the steps are those of the loose placement falling into its
 /// first stage, when plates move by the displacement cap and the list is rebuilt every few
 /// steps; a stage spends most of its steps later, settling slowly.
 pub fn throughput(
@@ -94,7 +94,7 @@ pub fn report(
 ) -> Result<String, String> {
     let name = format!("{scheme:?}").to_lowercase();
     let mut out = format!(
-        "Relaxation scheme: {name}; {steps} steps timed after {warmup} untimed.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+        "Relaxation scheme: {name}; {steps} steps timed after 1 + {warmup} untimed.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();

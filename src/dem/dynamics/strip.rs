@@ -94,8 +94,8 @@ const NO_FACING_REC: FacingRec = FacingRec {
 };
 
 /// One strip's hit while the nearest two are sought: what varies along the facing, and the
-/// facing's index in [`PassScratch::facings`] ([`NO_FACING`] for none). 32 bytes to a [`Hit`]'s 80,
-/// so the search over the dozens of facings moves little memory.
+/// facing's index in [`PassScratch::facings`] ([`NO_FACING`] for none). 32 bytes to a
+/// [`Hit`]'s 80, so the search over the dozens of facings moves little memory.
 #[derive(Debug, Clone, Copy)]
 struct Offer {
     lam: f64,
