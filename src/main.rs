@@ -58,8 +58,9 @@ struct BenchArgs {
     /// Steps per measurement (throughput).
     #[arg(long, default_value_t = 200)]
     steps: u64,
-    /// Untimed steps before each measurement, beyond the first (throughput): 0 times the loose sample's fall
-    /// into its first stage, a few thousand the slow settling where a run spends most steps.
+    /// Untimed steps before each measurement, beyond the first (throughput): 0 times the loose
+    /// sample's fall into its first stage, a few thousand the slow settling where a run spends
+    /// most steps.
     #[arg(long, default_value_t = 0, conflicts_with = "speed_error")]
     warmup: u64,
     /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
