@@ -739,12 +739,17 @@ components:
           type: array
           items: { $ref: '#/components/schemas/StagePoint' }
         cc:
-          description: Compression index (null with fewer than 2 loading points).
+          description: >-
+            Compression index (null with fewer than 2 loading points): fitted over the longest
+            tail of the loading branch (at least 3 points) with R² ≥ 0.99, else its last 3 points.
           oneOf:
             - { $ref: '#/components/schemas/IndexFit' }
             - { type: 'null' }
         cs:
-          description: Swelling index (null without an unloading branch).
+          description: >-
+            Swelling index (null without an unloading branch): by the same rule over the
+            unloading branch from the last loading point, the longest run from that peak (at
+            least 3 points) with R² ≥ 0.99, else its first 3 points.
           oneOf:
             - { $ref: '#/components/schemas/IndexFit' }
             - { type: 'null' }

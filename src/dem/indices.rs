@@ -54,11 +54,24 @@ pub fn compression_index(loading: &[(f64, f64)]) -> Option<IndexFit> {
         .or_else(|| fit(&loading[n - 3..]))
 }
 
-/// Cs over the unloading branch, starting from the last loading point (the largest stress).
+/// Cs by the same rule on the unloading branch, which starts at the last loading point (the
+/// largest stress): the longest run of it from that peak (at least three points) whose fit has
+/// R² ≥ [`STRAIGHT_R2`]; the first three points when none is that straight; all of them when
+/// there are only two. So Cs is the rebound slope next to the peak, at the same end of the curve
+/// where Cc is taken, not an average over a curved branch that steepens as the stress falls and
+/// the double layer swells (fitted over 1600 → 50 kPa, R² was 0.90 on 30-plate mixtures).
 pub fn swelling_index(peak: Option<(f64, f64)>, unloading: &[(f64, f64)]) -> Option<IndexFit> {
     let mut pts: Vec<(f64, f64)> = peak.into_iter().collect();
     pts.extend_from_slice(unloading);
-    fit(&pts)
+    let n = pts.len();
+    if n < 3 {
+        return fit(&pts);
+    }
+    (3..=n)
+        .rev()
+        .filter_map(|k| fit(&pts[..k]))
+        .find(|f| f.r2 >= STRAIGHT_R2)
+        .or_else(|| fit(&pts[..3]))
 }
 
 #[cfg(test)]
@@ -110,5 +123,30 @@ mod tests {
         let cs = swelling_index(Some(peak), &un).unwrap();
         assert!((cs.value - 0.1).abs() < 1e-12);
         assert_eq!(cs.points, 4);
+    }
+
+    #[test]
+    fn swelling_stops_where_the_rebound_steepens() {
+        // A straight rebound of slope 0.1 from the peak down to 200 kPa, then swelling at 1.0
+        // per decade below it: Cs is the straight part next to the peak.
+        let e = |s: f64| {
+            let x = (1600.0 / s).log10();
+            let knee = (1600.0f64 / 200.0).log10();
+            1.0 + 0.1 * x.min(knee) + 1.0 * (x - knee).max(0.0)
+        };
+        let un: Vec<(f64, f64)> = [800.0, 400.0, 200.0, 100.0, 50.0]
+            .iter()
+            .map(|&s| (s, e(s)))
+            .collect();
+        let cs = swelling_index(Some((1600.0, 1.0)), &un).unwrap();
+        assert!((cs.value - 0.1).abs() < 1e-12, "{cs:?}");
+        assert_eq!((cs.from_kpa, cs.to_kpa, cs.points), (200.0, 1600.0, 4));
+        // Curved from the start: the first three points.
+        let curved: Vec<(f64, f64)> = [800.0, 400.0, 200.0]
+            .iter()
+            .map(|&s: &f64| (s, 1.0 + (1600.0 / s).log10().powi(2)))
+            .collect();
+        let cs = swelling_index(Some((1600.0, 1.0)), &curved).unwrap();
+        assert_eq!((cs.from_kpa, cs.points), (400.0, 3));
     }
 }

@@ -65,7 +65,8 @@ pub struct JobResult {
     pub curve: Vec<StagePoint>,
     /// Compression index (null when the loading branch has fewer than 2 points).
     pub cc: Option<IndexFit>,
-    /// Swelling index (null without an unloading branch).
+    /// Swelling index (null without an unloading branch), next to the peak stress (see
+    /// [`super::indices::swelling_index`]).
     pub cs: Option<IndexFit>,
     pub particles: ParticleCounts,
     /// Segment-steps performed (bodies × steps summed over stages).
