@@ -1,8 +1,12 @@
-# syntax=docker/dockerfile:1
 # Multi-stage build: compile claydem, then ship the binary alone in a slim image.
 #
 #   docker build -t claydem .
 #   docker run -p 8080:8080 -e CLAYDEM_TOKEN=... -v claydem-data:/data claydem
+#
+# The cache mounts below need BuildKit (the default builder from Docker 23; DOCKER_BUILDKIT=1 on
+# 20.10). There is no `# syntax=` line on purpose: BuildKit's built-in Dockerfile frontend reads
+# this file, so the build fetches no frontend image and works behind a registry mirror or offline
+# with the two base images already loaded.
 FROM rust:1-bookworm AS build
 WORKDIR /src
 COPY . .
