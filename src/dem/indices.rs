@@ -40,38 +40,43 @@ pub fn fit(points: &[(f64, f64)]) -> Option<IndexFit> {
 /// R² above which the tail of the loading branch counts as straight (the virgin line).
 pub const STRAIGHT_R2: f64 = 0.99;
 
+/// The fit of the first window, longest first, whose R² reaches [`STRAIGHT_R2`], else of
+/// `fallback`; of all of `points` when there are fewer than three.
+fn straight_run<'a>(
+    points: &'a [(f64, f64)],
+    windows: impl Iterator<Item = &'a [(f64, f64)]>,
+    fallback: &'a [(f64, f64)],
+) -> Option<IndexFit> {
+    if points.len() < 3 {
+        return fit(points);
+    }
+    windows
+        .filter_map(fit)
+        .find(|f| f.r2 >= STRAIGHT_R2)
+        .or_else(|| fit(fallback))
+}
+
 /// Cc over the virgin loading points: the longest tail of the loading branch (at least three
 /// points) whose fit has R² ≥ [`STRAIGHT_R2`]; the last three points when none is that straight;
 /// all of them when there are only two.
 pub fn compression_index(loading: &[(f64, f64)]) -> Option<IndexFit> {
     let n = loading.len();
-    if n < 3 {
-        return fit(loading);
-    }
-    (0..=n - 3)
-        .filter_map(|k| fit(&loading[k..]))
-        .find(|f| f.r2 >= STRAIGHT_R2)
-        .or_else(|| fit(&loading[n - 3..]))
+    let tails = (0..=n.saturating_sub(3)).map(|k| &loading[k..]);
+    straight_run(loading, tails, &loading[n.saturating_sub(3)..])
 }
 
 /// Cs by the same rule on the unloading branch, which starts at the last loading point (the
 /// largest stress): the longest run of it from that peak (at least three points) whose fit has
 /// R² ≥ [`STRAIGHT_R2`]; the first three points when none is that straight; all of them when
 /// there are only two. So Cs is the rebound slope next to the peak, at the same end of the curve
-/// where Cc is taken, not an average over a curved branch that steepens as the stress falls and
-/// the double layer swells (fitted over 1600 → 50 kPa, R² was 0.90 on 30-plate mixtures).
+/// where Cc is taken, not an average over a branch that steepens as the stress falls and the
+/// double layer swells.
 pub fn swelling_index(peak: Option<(f64, f64)>, unloading: &[(f64, f64)]) -> Option<IndexFit> {
     let mut pts: Vec<(f64, f64)> = peak.into_iter().collect();
     pts.extend_from_slice(unloading);
     let n = pts.len();
-    if n < 3 {
-        return fit(&pts);
-    }
-    (3..=n)
-        .rev()
-        .filter_map(|k| fit(&pts[..k]))
-        .find(|f| f.r2 >= STRAIGHT_R2)
-        .or_else(|| fit(&pts[..3]))
+    let heads = (3..=n).rev().map(|k| &pts[..k]);
+    straight_run(&pts, heads, &pts[..n.min(3)])
 }
 
 #[cfg(test)]
