@@ -84,6 +84,8 @@ struct FacingRec {
     taper_d: f64,
 }
 
+/// The record of no facing: no target, an unbounded interval, no taper. Walls take its
+/// interval and taper.
 const NO_FACING_REC: FacingRec = FacingRec {
     target: Target::None,
     lam1: 0.0,
