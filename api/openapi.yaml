@@ -846,7 +846,6 @@ components:
           properties:
             scheme: { enum: [fire, cundall], description: 'Relaxation scheme; default cundall.' }
             damping: { type: number, minimum: 0, maximum: 0.99 }
-            stall_damping: { type: [number, 'null'], minimum: 0, maximum: 0.99, description: 'Cundall α a stage switches to while it stalls on a residual floor (unbalanced ratio not halving over 5000 steps while e stays put); absent or null (the default), damping throughout.' }
             tolerance: { type: number, minimum: 1.0e-9, maximum: 0.5 }
             max_steps_per_stage: { type: integer, minimum: 1, maximum: 1000000000 }
             time_step_factor: { type: [number, 'null'], minimum: 1.0e-3, maximum: 1, description: 'Fraction of the critical step; absent or null, the scheme''s own (0.35 cundall, 0.2 fire).' }

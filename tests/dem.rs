@@ -493,31 +493,6 @@ fn random_kaolinite_fabrics_converge_at_every_stage() {
     }
 }
 
-/// A stage that stalls on a limit cycle ends it under `solver.stall_damping`. Pure
-/// montmorillonite, 30 plates, seed 2, seated at 10 kPa: from about step 15 000 its plates,
-/// tilted at 55° where the ray rule's forces are not conservative, cycle with the unbalanced
-/// ratio between 4e-4 and 1.3e-3 and e steady to 1e-4 of itself under α 0.7 (README). At
-/// α 0.9 from there the ratio falls below 1e-9 within 8000 steps, at the same e.
-#[test]
-fn stall_damping_ends_a_limit_cycle_at_the_same_void_ratio() {
-    let mut s = random_spec(1.0, 30, 2);
-    // The largest stage sets the stiffness floor of the masses, so 1600 kPa stays in the
-    // list for the first stage to run as in the default protocol.
-    s.loading.stages_kpa = vec![10.0, 1600.0];
-    s.loading.unloading_kpa = vec![];
-    s.solver.max_steps_per_stage = 25_000;
-    let plain = run(&s);
-    s.solver.stall_damping = Some(0.9);
-    let stalled = run(&s);
-    let (p, q) = (&plain.curve[0], &stalled.curve[0]);
-    assert!(!p.converged && p.unbalanced_ratio > 1e-4, "{p:?}");
-    assert!(q.converged && q.steps < 25_000, "{q:?}");
-    assert!(
-        (p.void_ratio - q.void_ratio).abs() < 1e-3 * q.void_ratio,
-        "{p:?} {q:?}"
-    );
-}
-
 fn small_random(seed: u64) -> JobSpec {
     let mut s = random_spec(0.5, 30, seed);
     s.loading.stages_kpa = vec![20.0, 100.0];

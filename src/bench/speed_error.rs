@@ -251,12 +251,6 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
             s.solver.time_step_factor = Some(dt)
         }));
     }
-    // Stronger damping for stages that stall on a floor.
-    if base.solver.scheme == Scheme::Cundall && base.solver.stall_damping.is_none() {
-        rungs.push(with("stall damping 0.9".into(), &|s| {
-            s.solver.stall_damping = Some(0.9)
-        }));
-    }
     // The other relaxation scheme, at its own default time-step factor.
     let other = match base.solver.scheme {
         Scheme::Cundall => Scheme::Fire,
@@ -742,7 +736,7 @@ mod tests {
             ..Options::default()
         };
         let rungs = ladder(&opts);
-        assert_eq!(rungs.len(), 17);
+        assert_eq!(rungs.len(), 16);
         let reference = &rungs[0].spec;
         assert_eq!(reference.sample.particles, 160);
         assert_eq!(reference.solver.tolerance, 1e-5);
@@ -760,8 +754,6 @@ mod tests {
         assert!(base.name.contains(&settings(&base.spec)), "{}", base.name);
         let scheme = rungs.iter().find(|r| r.name.starts_with("scheme")).unwrap();
         assert_ne!(scheme.spec.solver.scheme, base.spec.solver.scheme);
-        let stall = rungs.iter().find(|r| r.name.starts_with("stall")).unwrap();
-        assert_eq!(stall.spec.solver.stall_damping, Some(0.9));
         assert_eq!(rungs.last().unwrap().spec.model, Model::Theory);
         assert_eq!(seed_specs(&opts).len(), 2);
         // Time-step labels are short decimals, not the round-off of 1.5 × 0.35.

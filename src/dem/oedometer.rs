@@ -24,50 +24,6 @@ const E_WINDOW_TOL: f64 = 1e-4;
 const STRESS_TOL: f64 = 0.005;
 /// How far past the admissible overlap an equilibrium may sit before the contacts are stiffened.
 const OVERLAP_SLACK: f64 = 1.1;
-/// Steps over which a stage's unbalanced ratio must halve, or e move by [`STALL_E`] of itself,
-/// before the stage counts as stalled on a residual floor.
-const STALL_STEPS: u64 = 5000;
-const STALL_E: f64 = 1e-3;
-
-/// Watches a stage for a residual floor: the ratio not halving over [`STALL_STEPS`] while e
-/// stays put. Some such floors are limit cycles that local damping at α 0.7 sustains among plates
-/// whose ray-rule forces are not conservative (tilted plates of a card-house): the sample
-/// neither moves nor settles. The equilibrium does not depend on the damping, so with
-/// `solver.stall_damping` set a stalled stage goes on under that stronger damping, and
-/// returns to `solver.damping` if a later window without progress finds e moving again.
-#[derive(Debug)]
-struct StallWatch {
-    best: f64,
-    since: u64,
-    e_at: f64,
-}
-
-impl StallWatch {
-    fn new() -> Self {
-        StallWatch {
-            best: f64::INFINITY,
-            since: 0,
-            e_at: f64::NAN,
-        }
-    }
-
-    /// Feed one check (steps into the stage, ratio, e). At the end of a window without
-    /// progress: `Some(true)` if e stayed put (a floor), `Some(false)` if it moved (the sample
-    /// is rearranging, and should do so at the normal damping); `None` otherwise.
-    fn stalled(&mut self, steps: u64, ratio: f64, e: f64) -> Option<bool> {
-        if ratio < 0.5 * self.best || self.e_at.is_nan() {
-            (self.best, self.since, self.e_at) = (ratio, steps, e);
-            return None;
-        }
-        if steps - self.since < STALL_STEPS {
-            return None;
-        }
-        let steady = (e - self.e_at).abs() < STALL_E * e.abs().max(1.0);
-        (self.best, self.since, self.e_at) = (ratio, steps, e);
-        Some(steady)
-    }
-}
-
 /// Largest opening of a joint of a flexible plate under the whole plate's load at the stage
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
@@ -303,8 +259,6 @@ pub fn run(
         // the bound are caught at equilibrium by `stiffen_contacts`.
         scene.set_stage(stress);
         scene.integrator.reset(&mut scene.bodies, &mut scene.cell);
-        scene.integrator.alpha = spec.solver.damping;
-        let mut watch = StallWatch::new();
         let mut e_hist: Vec<f64> = Vec::new();
         let mut steps = 0u64;
         let mut ratio = f64::INFINITY;
@@ -345,11 +299,6 @@ pub fn run(
                     }
                     converged = true;
                     break;
-                }
-                if let (Some(stall), Some(floor)) =
-                    (spec.solver.stall_damping, watch.stalled(steps, ratio, e))
-                {
-                    scene.integrator.alpha = if floor { stall } else { spec.solver.damping };
                 }
                 if steps.is_multiple_of(4 * CHECK_EVERY) {
                     let frac = (si as f64 + steps as f64 / budget as f64) / stages.len() as f64;
@@ -422,50 +371,4 @@ pub fn run(
         wall_time_s: start.elapsed().as_secs_f64(),
         warnings,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Feed the watch a check every [`CHECK_EVERY`] steps from `ratio(step)` and `e(step)`;
-    /// the step at which it first reports a stall.
-    fn first_stall(ratio: impl Fn(u64) -> f64, e: impl Fn(u64) -> f64) -> Option<u64> {
-        let mut w = StallWatch::new();
-        (1..=400)
-            .map(|k| k * CHECK_EVERY)
-            .find(|&s| w.stalled(s, ratio(s), e(s)) == Some(true))
-    }
-
-    #[test]
-    fn a_floor_with_e_steady_stalls_after_the_window() {
-        // A ratio swinging between 4e-4 and 1.3e-3 while e wobbles by 1e-4 of itself.
-        let at = first_stall(
-            |s| if (s / 50) % 2 == 0 { 4e-4 } else { 1.3e-3 },
-            |s| 25.0 + 2.5e-3 * ((s as f64) / 700.0).sin(),
-        );
-        let at = at.expect("a floor stalls");
-        assert!(
-            (STALL_STEPS..=STALL_STEPS + 2 * CHECK_EVERY).contains(&at),
-            "{at}"
-        );
-    }
-
-    #[test]
-    fn a_falling_ratio_or_a_moving_sample_does_not_stall() {
-        // The ratio halves every 2000 steps: progress.
-        assert_eq!(
-            first_stall(|s| (-(s as f64) / 2000.0).exp2(), |_| 5.0),
-            None
-        );
-        // The ratio stays put but e falls by 1e-2 of itself every 5000 steps: still seating.
-        assert_eq!(first_stall(|_| 1e-3, |s| 25.0 - 2.5e-5 * s as f64), None);
-        // And that moving sample says so at the end of each window.
-        let mut w = StallWatch::new();
-        let ends: Vec<bool> = (1..=400u64)
-            .map(|k| k * CHECK_EVERY)
-            .filter_map(|s| w.stalled(s, 1e-3, 25.0 - 2.5e-5 * s as f64))
-            .collect();
-        assert_eq!(ends, [false; 3]);
-    }
 }

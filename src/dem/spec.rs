@@ -241,13 +241,6 @@ pub struct SolverSpec {
     pub scheme: Scheme,
     /// Local damping coefficient α (Cundall).
     pub damping: f64,
-    /// Cundall α of a stage stalled on a residual floor (its unbalanced ratio not halving over
-    /// 5000 steps while e stays put), for as long as it stays stalled: some such floors are
-    /// limit cycles that α 0.7 sustains among tilted plates, and 0.9 ends them. `None` (the
-    /// default: over eight samples it converged as many stages as plain damping, README)
-    /// keeps `damping` throughout.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stall_damping: Option<f64>,
     /// Equilibrium tolerance on the unbalanced-force ratio (physics.md §6).
     pub tolerance: f64,
     /// Step budget per stage; a stage that hits it is reported as not converged. The default,
@@ -280,7 +273,6 @@ impl Default for SolverSpec {
         Self {
             scheme: Scheme::Cundall,
             damping: 0.7,
-            stall_damping: None,
             tolerance: 1e-4,
             max_steps_per_stage: 50_000,
             time_step_factor: None,
@@ -542,9 +534,6 @@ impl JobSpec {
         }
         let v = &self.solver;
         range("/solver/damping", v.damping, 0.0, 0.99, "")?;
-        if let Some(a) = v.stall_damping {
-            range("/solver/stall_damping", a, 0.0, 0.99, "")?;
-        }
         range("/solver/tolerance", v.tolerance, 1e-9, 0.5, "")?;
         count(
             "/solver/max_steps_per_stage",
