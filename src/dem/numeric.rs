@@ -161,16 +161,45 @@ pub fn brent(mut f: impl FnMut(f64) -> f64, mut a: f64, mut b: f64, xtol: f64) -
     b
 }
 
+/// dy/dx at `x[at]` of the polynomial through the points (x, y): the derivative of the
+/// Lagrange interpolant, exact for polynomials of degree below the number of points, on any
+/// spacing.
+pub fn lagrange_slope(x: &[f64], y: &[f64], at: usize) -> f64 {
+    let xa = x[at];
+    let mut total = 0.0;
+    for k in 0..x.len() {
+        let w = if k == at {
+            (0..x.len())
+                .filter(|&m| m != at)
+                .map(|m| 1.0 / (xa - x[m]))
+                .sum::<f64>()
+        } else {
+            let num: f64 = (0..x.len())
+                .filter(|&m| m != k && m != at)
+                .map(|m| xa - x[m])
+                .product();
+            let den: f64 = (0..x.len())
+                .filter(|&m| m != k)
+                .map(|m| x[k] - x[m])
+                .product();
+            num / den
+        };
+        total += w * y[k];
+    }
+    total
+}
+
 /// Limit Hermite slopes (Fritsch–Carlson) so the interpolant is monotone wherever the data are.
-/// `dx` is the uniform node spacing; `y` the values; `m` the slopes dy/dx, modified in place.
+/// `x` are the nodes (increasing, any spacing); `y` the values; `m` the slopes dy/dx, modified
+/// in place.
 ///
 /// A node where the secants on either side change sign is a local extremum of the data; its
 /// slope is left as given, so a smooth maximum (the constant-potential switch gap of
 /// physics.md §4.3) is not flattened to first-order accuracy. The intervals beside it are the
 /// only ones that may hold an extremum of the interpolant.
-pub fn limit_monotone(dx: f64, y: &[f64], m: &mut [f64]) {
+pub fn limit_monotone(x: &[f64], y: &[f64], m: &mut [f64]) {
     let n = y.len();
-    let delta = |i: usize| (y[i + 1] - y[i]) / dx;
+    let delta = |i: usize| (y[i + 1] - y[i]) / (x[i + 1] - x[i]);
     let extremum = |j: usize| j > 0 && j + 1 < n && delta(j - 1) * delta(j) < 0.0;
     for i in 0..n.saturating_sub(1) {
         let d = delta(i);
@@ -201,6 +230,25 @@ pub fn limit_monotone(dx: f64, y: &[f64], m: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lagrange_slope_is_exact_for_quartics_on_uneven_nodes() {
+        let x = [1.0, 1.3, 1.45, 2.1, 2.2];
+        let f = |t: f64| 3.0 - t + 0.5 * t * t - 2.0 * t.powi(3) + 0.25 * t.powi(4);
+        let df = |t: f64| -1.0 + t - 6.0 * t * t + t.powi(3);
+        let y: Vec<f64> = x.iter().map(|&t| f(t)).collect();
+        for at in 0..5 {
+            let got = lagrange_slope(&x, &y, at);
+            assert!(
+                (got - df(x[at])).abs() < 1e-10,
+                "{at}: {got} vs {}",
+                df(x[at])
+            );
+        }
+        // Three points: exact for a parabola at an end.
+        let y3: Vec<f64> = x[..3].iter().map(|&t| t * t).collect();
+        assert!((lagrange_slope(&x[..3], &y3, 0) - 2.0).abs() < 1e-12);
+    }
 
     #[test]
     fn rf_known_values() {
