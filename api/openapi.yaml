@@ -141,7 +141,7 @@ paths:
       operationId: getJobCurveCsv
       summary: The e–log σ' curve of a succeeded job as CSV.
       description: |
-        Header `stage,branch,stress_kpa,measured_stress_kpa,void_ratio,converged,steps,unbalanced_ratio,max_overlap_ratio,mean_orientation_deg,coordination,collapsed,reason`,
+        Header `stage,branch,stress_kpa,measured_stress_kpa,void_ratio,converged,steps,unbalanced_ratio,max_overlap_ratio,final_overlap_ratio,mean_orientation_deg,coordination,collapsed,reason`,
         one row per stage.
       responses:
         '200':
@@ -714,7 +714,7 @@ components:
     StagePoint:
       type: object
       required: [stress_kpa, measured_stress_kpa, void_ratio, branch, converged, steps, unbalanced_ratio,
-        max_overlap_ratio, mean_orientation_deg, coordination, collapsed]
+        max_overlap_ratio, final_overlap_ratio, mean_orientation_deg, coordination, collapsed]
       additionalProperties: false
       properties:
         stress_kpa: { type: number, description: Target vertical effective stress, kPa. }
@@ -725,7 +725,8 @@ components:
         reason: { type: string, description: Why the stage did not converge (absent when it did). }
         steps: { type: integer, minimum: 0 }
         unbalanced_ratio: { type: number }
-        max_overlap_ratio: { type: number }
+        max_overlap_ratio: { type: number, minimum: 0, description: 'Largest contact overlap / thinner plate thickness over every step of the stage, transients included.' }
+        final_overlap_ratio: { type: number, minimum: 0, description: 'The same at the last step of the stage; at a converged stage within 1.1 × solver.max_overlap_ratio (the contact stiffness is raised until it is).' }
         mean_orientation_deg: { type: number }
         coordination: { type: number }
         collapsed: { type: boolean }

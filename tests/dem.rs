@@ -7,6 +7,7 @@ use claydem::dem::dynamics::{Bodies, Cell, ForceField, Forces, Interactions};
 use claydem::dem::geometry::segment::{cross, V2};
 use claydem::dem::mineral::MineralKind;
 use claydem::dem::pairs::{Materials, PairTables};
+use claydem::dem::result::StagePoint;
 use claydem::dem::spec::{BoundaryCondition, Fabric, JobSpec, Model, Scheme};
 use claydem::dem::{self, JobResult};
 
@@ -465,11 +466,13 @@ fn parallel_stack_reproduces_theory() {
 #[test]
 fn random_kaolinite_fabrics_converge_at_every_stage() {
     for seed in 1..=4 {
-        let r = run(&random_spec(0.0, 30, seed));
+        let spec = random_spec(0.0, 30, seed);
+        let r = run(&spec);
         assert_eq!(r.curve.len(), 13);
         for p in &r.curve {
             assert!(p.converged, "seed {seed}: {p:?}");
             assert!(p.max_overlap_ratio < 0.1, "seed {seed}: {p:?}");
+            assert_equilibrium_overlap(&spec, p, &format!("seed {seed}"));
         }
         for w in r.curve.windows(2) {
             let (a, b) = (&w[0], &w[1]);
@@ -606,7 +609,19 @@ fn hard_cases_stay_finite() {
                 p.converged || p.reason.as_deref().is_some_and(|s| !s.is_empty()),
                 "{name}: {p:?}"
             );
+            assert_equilibrium_overlap(&spec, p, name);
         }
+    }
+}
+
+/// physics.md §6: at a converged stage no contact overlaps more than the admissible fraction
+/// of its thinner plate (with the 10 % slack before the contacts are stiffened).
+fn assert_equilibrium_overlap(spec: &JobSpec, p: &StagePoint, name: &str) {
+    if p.converged {
+        assert!(
+            p.final_overlap_ratio <= 1.1 * spec.solver.max_overlap_ratio,
+            "{name}: {p:?}"
+        );
     }
 }
 
@@ -619,6 +634,7 @@ fn assert_finite(r: &JobResult, name: &str) {
             p.void_ratio,
             p.unbalanced_ratio,
             p.max_overlap_ratio,
+            p.final_overlap_ratio,
             p.mean_orientation_deg,
             p.coordination,
         ] {

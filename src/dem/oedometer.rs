@@ -347,6 +347,7 @@ pub fn run(
             steps,
             unbalanced_ratio: if ratio.is_finite() { ratio } else { 0.0 },
             max_overlap_ratio: max_overlap,
+            final_overlap_ratio: scene.forces.max_overlap_ratio,
             mean_orientation_deg: scene.mean_orientation_deg(),
             coordination: scene.forces.partners.iter().map(|&p| p as f64).sum::<f64>() / n,
             collapsed: false,

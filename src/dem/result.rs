@@ -29,8 +29,13 @@ pub struct StagePoint {
     pub steps: u64,
     /// Final unbalanced-force ratio (0 for the theory model).
     pub unbalanced_ratio: f64,
-    /// Largest mechanical overlap divided by the thinner plate's thickness.
+    /// Largest mechanical overlap divided by the thinner plate's thickness, over every step of
+    /// the stage (transients of the seating and of force chains included).
     pub max_overlap_ratio: f64,
+    /// The same at the stage's last step: at a converged stage the equilibrium's, which the
+    /// contact stiffness keeps within 1.1 × `solver.max_overlap_ratio` (physics.md §6).
+    #[serde(default)]
+    pub final_overlap_ratio: f64,
     /// Mean angle of the plates from the horizontal, degrees (0 = face-to-face stack).
     pub mean_orientation_deg: f64,
     /// Mean number of interacting neighbours per plate.

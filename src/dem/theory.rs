@@ -181,6 +181,7 @@ pub fn run_with(spec: &JobSpec, materials: &Materials, tables: &PairTables) -> J
             steps: 0,
             unbalanced_ratio: 0.0,
             max_overlap_ratio: 0.0,
+            final_overlap_ratio: 0.0,
             mean_orientation_deg: 0.0,
             coordination: 2.0,
             collapsed: any_collapsed,

@@ -485,6 +485,7 @@ fn check_finite(r: &JobResult) -> Result<(), String> {
             ("void_ratio", p.void_ratio),
             ("unbalanced_ratio", p.unbalanced_ratio),
             ("max_overlap_ratio", p.max_overlap_ratio),
+            ("final_overlap_ratio", p.final_overlap_ratio),
             ("mean_orientation_deg", p.mean_orientation_deg),
             ("coordination", p.coordination),
         ] {

@@ -402,7 +402,7 @@ async fn get_result(State(state): AppStateRef, Path(id): Path<String>) -> ApiRes
 pub fn curve_csv(result: &JobResult) -> String {
     let mut out = String::from(
         "stage,branch,stress_kpa,measured_stress_kpa,void_ratio,converged,steps,\
-         unbalanced_ratio,max_overlap_ratio,mean_orientation_deg,coordination,collapsed,reason\n",
+         unbalanced_ratio,max_overlap_ratio,final_overlap_ratio,mean_orientation_deg,coordination,collapsed,reason\n",
     );
     for (i, p) in result.curve.iter().enumerate() {
         let branch = match p.branch {
@@ -411,7 +411,7 @@ pub fn curve_csv(result: &JobResult) -> String {
         };
         let reason = p.reason.as_deref().unwrap_or("").replace('"', "\"\"");
         out.push_str(&format!(
-            "{i},{branch},{},{},{},{},{},{},{},{},{},{},\"{reason}\"\n",
+            "{i},{branch},{},{},{},{},{},{},{},{},{},{},{},\"{reason}\"\n",
             p.stress_kpa,
             p.measured_stress_kpa,
             p.void_ratio,
@@ -419,6 +419,7 @@ pub fn curve_csv(result: &JobResult) -> String {
             p.steps,
             p.unbalanced_ratio,
             p.max_overlap_ratio,
+            p.final_overlap_ratio,
             p.mean_orientation_deg,
             p.coordination,
             p.collapsed
