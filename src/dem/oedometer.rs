@@ -15,8 +15,6 @@ use super::theory;
 
 /// Steps between equilibrium checks.
 const CHECK_EVERY: u64 = 50;
-/// Steps between cancellation checks.
-const CANCEL_EVERY: u64 = 10;
 /// Window over which the change of e must stay below [`E_WINDOW_TOL`].
 const E_WINDOW: u64 = 500;
 const E_WINDOW_TOL: f64 = 1e-4;
@@ -270,7 +268,9 @@ pub fn run(
             scene.step(Some(stress));
             steps += 1;
             max_overlap = max_overlap.max(scene.forces.max_overlap_ratio);
-            if steps.is_multiple_of(CANCEL_EVERY) && cancel.load(Ordering::Relaxed) {
+            // Every step: one relaxed load beside a force evaluation costs nothing, and a step of
+            // a 20 000-segment sample already takes about 0.1 s of work (issue #3's bound).
+            if cancel.load(Ordering::Relaxed) {
                 return Err(RunError::Cancelled);
             }
             if steps.is_multiple_of(CHECK_EVERY) {
