@@ -461,8 +461,8 @@ fn parallel_stack_reproduces_theory() {
 /// at its default) reach the equilibrium criteria of physics.md §6 at every one of the 13
 /// default stages within the default budget; e falls on every loading stage and rises on every
 /// unloading stage; no contact overlaps a tenth of its thinner plate, even while the loose
-/// sample seats in the first stage. (Montmorillonite fabrics do not converge at every stage
-/// yet; see the README.)
+/// sample seats in the first stage, and at each stage's equilibrium none overlaps more than
+/// 1.1 × 2 %. (Montmorillonite fabrics do not converge at every stage yet; see the README.)
 #[test]
 fn random_kaolinite_fabrics_converge_at_every_stage() {
     for seed in 1..=4 {

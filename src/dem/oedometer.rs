@@ -268,8 +268,9 @@ pub fn run(
             scene.step(Some(stress));
             steps += 1;
             max_overlap = max_overlap.max(scene.forces.max_overlap_ratio);
-            // Every step: one relaxed load beside a force evaluation costs nothing, and a step of
-            // a 20 000-segment sample already takes about 0.1 s of work (issue #3's bound).
+            // Every step: one relaxed load beside a force evaluation costs nothing, and one step
+            // of 8000 segments is already 72 ms of work on one thread (`claydem bench`), near
+            // the 100 ms within which a cancel must take effect.
             if cancel.load(Ordering::Relaxed) {
                 return Err(RunError::Cancelled);
             }
