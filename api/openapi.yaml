@@ -387,6 +387,9 @@ paths:
           required: true
           description: Path under static/, may contain `/`.
           schema: { type: string }
+          examples:
+            script: { value: app.js }
+            style: { value: style.css }
       responses:
         '200':
           description: The file, with its content type.
