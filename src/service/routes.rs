@@ -402,7 +402,8 @@ async fn get_result(State(state): AppStateRef, Path(id): Path<String>) -> ApiRes
 pub fn curve_csv(result: &JobResult) -> String {
     let mut out = String::from(
         "stage,branch,stress_kpa,measured_stress_kpa,void_ratio,converged,steps,\
-         unbalanced_ratio,max_overlap_ratio,final_overlap_ratio,mean_orientation_deg,coordination,collapsed,reason\n",
+         unbalanced_ratio,max_overlap_ratio,final_overlap_ratio,mean_orientation_deg,\
+         coordination,collapsed,reason\n",
     );
     for (i, p) in result.curve.iter().enumerate() {
         let branch = match p.branch {
@@ -569,4 +570,41 @@ async fn metrics(State(state): AppStateRef) -> ApiResult<Response> {
 /// `GET /api/openapi.yaml`.
 async fn openapi() -> Response {
     ([(header::CONTENT_TYPE, "application/yaml")], OPENAPI).into_response()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::{self, JobSpec};
+    use std::collections::BTreeSet;
+
+    /// The CSV has a column for every field of a stage (and the stage's index), and every row
+    /// as many fields as the header, which api/openapi.yaml documents: a field added to
+    /// `StagePoint` must reach the CSV and its description.
+    #[test]
+    fn the_curve_csv_has_every_stage_field() {
+        let mut result = dem::theory::run(&JobSpec::default());
+        result.curve[0].reason = Some("a reason, with a comma".into());
+        let csv = curve_csv(&result);
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let fields: BTreeSet<String> = serde_json::to_value(&result.curve[0])
+            .unwrap()
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .chain(["stage".to_string()])
+            .collect();
+        let columns: BTreeSet<String> = header.iter().map(|c| c.to_string()).collect();
+        assert_eq!(columns, fields);
+        // The contract documents that same header.
+        assert!(OPENAPI.contains(&format!("Header `{}`", header.join(","))));
+        for row in lines {
+            // The reason is the last, quoted column; the others hold no comma.
+            let (head, reason) = row.split_once(",\"").unwrap();
+            assert!(reason.ends_with('"'), "{row}");
+            assert_eq!(head.split(',').count() + 1, header.len(), "{row}");
+        }
+    }
 }
