@@ -26,6 +26,12 @@ const OVERLAP_SLACK: f64 = 1.1;
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
 
+/// Net sideways travel of a plate over a stage, in cell widths, past which a stage that did not
+/// converge names it as a reason. No plate needs to cross the cell to reach a quasi-static
+/// equilibrium: a plate that has travelled farther is carried by a sustained drive (README:
+/// the ray strip rule's sideways push between tilted plates, which has no energy behind it).
+const SLIDE_WIDTHS: f64 = 1.0;
+
 /// Everything the stepping loop works on.
 pub struct Scene {
     pub bodies: Bodies,
@@ -161,6 +167,18 @@ impl Scene {
         true
     }
 
+    /// Largest net sideways travel of any body since `x_start` (each body's x then), in cell
+    /// widths. Positions are never wrapped into the periodic cell, so this is the real travel.
+    pub fn lateral_travel(&self, x_start: &[f64]) -> f64 {
+        self.bodies
+            .pos
+            .iter()
+            .zip(x_start)
+            .map(|(p, x0)| (p.x - x0).abs())
+            .fold(0.0, f64::max)
+            / self.cell.width
+    }
+
     /// Void ratio of the cell, e = (A_cell − A_solid)/A_solid.
     pub fn void_ratio(&self) -> f64 {
         (self.cell.width * self.cell.top - self.solid_area) / self.solid_area
@@ -264,6 +282,7 @@ pub fn run(
         let mut de = f64::INFINITY;
         let mut converged = false;
         let mut max_overlap: f64 = 0.0;
+        let x_start: Vec<f64> = scene.bodies.pos.iter().map(|p| p.x).collect();
         while steps < budget {
             scene.step(Some(stress));
             steps += 1;
@@ -329,6 +348,12 @@ pub fn run(
                     "void ratio still changing ({de:.2e} per {E_WINDOW} steps)"
                 ));
             }
+            let slid = scene.lateral_travel(&x_start);
+            if slid > SLIDE_WIDTHS {
+                why.push(format!(
+                    "plates sliding sideways (one travelled {slid:.1} cell widths in the stage)"
+                ));
+            }
             why.join("; ")
         });
         if !converged {
@@ -373,4 +398,24 @@ pub fn run(
         wall_time_s: start.elapsed().as_secs_f64(),
         warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lateral_travel_is_the_largest_net_shift_in_cell_widths() {
+        let mut spec = JobSpec::default();
+        spec.model = Model::Dem;
+        spec.mixture.montmorillonite_fraction = 0.0;
+        spec.sample.particles = 4;
+        let (mut scene, _) = Scene::build(&spec).expect("a small kaolinite scene");
+        let x0: Vec<f64> = scene.bodies.pos.iter().map(|p| p.x).collect();
+        assert_eq!(scene.lateral_travel(&x0), 0.0);
+        let w = scene.cell.width;
+        scene.bodies.pos[1].x -= 2.5 * w;
+        scene.bodies.pos[2].x += 0.75 * w;
+        assert!((scene.lateral_travel(&x0) - 2.5).abs() < 1e-12);
+    }
 }
