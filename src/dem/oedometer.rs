@@ -28,8 +28,8 @@ const JOINT_TOL: f64 = 0.01;
 
 /// Net sideways travel of a plate over a stage, in cell widths, past which a stage that did not
 /// converge names it as a reason. No plate needs to cross the cell to reach a quasi-static
-/// equilibrium: a plate that has travelled farther is carried by a sustained drive (README:
-/// the ray strip rule's sideways push between tilted plates, which has no energy behind it).
+/// equilibrium: one that has travelled farther is being carried along by a sustained drive,
+/// not settling (README: rafts of plates sliding across the periodic cell).
 const SLIDE_WIDTHS: f64 = 1.0;
 
 /// Everything the stepping loop works on.
