@@ -17,6 +17,83 @@ fn run(spec: &JobSpec) -> JobResult {
     dem::run(spec, &mut |_| {}, &AtomicBool::new(false)).expect("run succeeds")
 }
 
+/// The largest change of body `watch`'s force between neighbouring positions as body `mover`
+/// slides by `x0..x1` along x in `n` steps under the conservative rule (no contacts, no
+/// joints), N/m.
+fn largest_force_step(b: &Bodies, mover: usize, watch: usize, x0: f64, x1: f64, n: usize) -> f64 {
+    let (_, cell, tables, mut ff) = two_plates(0.0, V2::zeros());
+    ff.conservative = true;
+    ff.k_n = 0.0;
+    ff.k_s = 0.0;
+    let base = b.pos[mover].x;
+    let mut last: Option<V2> = None;
+    let mut worst: f64 = 0.0;
+    for s in 0..=n {
+        let mut q = b.clone();
+        q.pos[mover].x = base + x0 + (x1 - x0) * s as f64 / n as f64;
+        let mut inter = Interactions::default();
+        inter.update(&q, &cell, &ff);
+        let mut f = Forces::default();
+        f.compute(&q, &[], &cell, &tables, &ff, &mut inter);
+        if let Some(l) = last {
+            worst = worst.max((f.force[watch] - l).norm());
+        }
+        last = Some(f.force[watch]);
+    }
+    worst
+}
+
+/// The conservative rule's forces are continuous where a face end passes another face's end
+/// (a free end, and the joint of a flexible plate) and where a plate stands steeply on
+/// another's face: halving the step of a slide halves the largest change of force a step,
+/// where a jump would keep it. Sharp faces had a jump of ½W where ends pass, the sideways cover
+/// force switching off at once, and a jump of P(h_min)·Δs where the ray of a strip near the
+/// standing plate's end crossed the floor λ = −t/2 inside the other plate.
+#[test]
+fn conservative_forces_are_continuous_where_face_ends_pass() {
+    let (free, ..) = two_plates(0.0, V2::new(200e-9, 6e-9));
+    // Plate 0 as two 100 nm segments joined at x = 2 µm; plate 1 above, its left end near
+    // the joint.
+    let t = free.thick[0];
+    let mut joint = Bodies::default();
+    joint.push(V2::new(2e-6 - 50e-9, 2e-6), 0.0, 50e-9, t, M, 0, 40);
+    joint.push(V2::new(2e-6 + 50e-9, 2e-6), 0.0, 50e-9, t, M, 0, 40);
+    joint.push(
+        V2::new(2e-6 + 100e-9, 2e-6 + 6e-9),
+        0.0,
+        100e-9,
+        t,
+        M,
+        1,
+        80,
+    );
+    // Plate 1 at 69°, its lower end 0.3 nm above plate 0's face.
+    let angle = 1.204f64;
+    let (steep, ..) = two_plates(
+        angle,
+        V2::new(
+            20e-9 + 100e-9 * angle.cos(),
+            100e-9 * angle.sin() + t + 0.3e-9,
+        ),
+    );
+    let cases = [
+        ("free end", &free, 1, 0, 8e-9),
+        ("joint", &joint, 2, 0, 8e-9),
+        ("steep crossing, lying plate", &steep, 1, 0, 1.5e-9),
+        ("steep crossing, standing plate", &steep, 1, 1, 1.5e-9),
+    ];
+    for (name, b, mover, watch, reach) in cases {
+        let n = (reach / 2.5e-12) as usize;
+        let coarse = largest_force_step(b, mover, watch, -reach, reach, n);
+        let fine = largest_force_step(b, mover, watch, -reach, reach, 2 * n);
+        assert!(coarse > 0.0, "{name}: the plates interact");
+        assert!(
+            fine < 0.67 * coarse,
+            "{name}: the force jumps ({coarse} N/m a step, {fine} at half the step)"
+        );
+    }
+}
+
 /// A DEM spec of a random fabric: `particles` plates at montmorillonite mass fraction
 /// `fraction`, generated from `seed`; every other field at its default.
 fn random_spec(fraction: f64, particles: u32, seed: u64) -> JobSpec {
@@ -54,6 +131,7 @@ fn two_plates(angle_b: f64, offset: V2) -> (Bodies, Cell, PairTables, ForceField
         skin: 2e-9,
         dt: 1.0,
         conservative: false,
+        fringe_strips: 2.0,
     };
     (b, cell, tables, ff)
 }
@@ -344,7 +422,8 @@ fn a_released_parallel_stack_keeps_its_energy() {
 /// The conservative strip rule is the gradient of the energy it reports: forces and torques
 /// against central differences of the potential, for two plates crossing at an angle with
 /// their faces ending over each other (the cover forces), at 85.5° where rays graze a face
-/// (the taper), and a tilted plate over the bottom platen (the image's torque).
+/// (the taper), a tilted plate over the bottom platen (the image's torque), and two plates
+/// whose ends lie in each other's fringe (the ramps of ψ).
 #[test]
 fn conservative_strip_forces_are_the_energy_gradient() {
     let t = Materials::from_spec(&JobSpec::default())
@@ -354,6 +433,7 @@ fn conservative_strip_forces_are_the_energy_gradient() {
         (0.2, V2::new(30e-9, 8e-9), None),
         (1.492, V2::new(60e-9, 40e-9), None),
         (0.1, V2::new(150e-9, 6e-9), Some(5e-9 + 0.5 * t)),
+        (0.03, V2::new(198e-9, 6e-9), None),
     ];
     for (angle, offset, low) in cases {
         let (mut b, cell, tables, mut ff) = two_plates(angle, offset);

@@ -15,6 +15,10 @@ use super::theory;
 
 /// Steps between equilibrium checks.
 const CHECK_EVERY: u64 = 50;
+/// Length of the conservative strip rule's ramps of ψ at plate ends and joints, in strips
+/// (`dynamics::fringe`): two strips, so that the sideways cover force of a face end fades
+/// over about half a Debye length (strips are at most 0.25/κ long).
+const FRINGE_STRIPS: f64 = 2.0;
 /// Window over which the change of e must stay below [`E_WINDOW_TOL`].
 const E_WINDOW: u64 = 500;
 const E_WINDOW_TOL: f64 = 1e-4;
@@ -105,6 +109,7 @@ impl Scene {
             skin: (0.2 * h_cut).max(2e-9),
             dt: 1.0,
             conservative: spec.solver.strip_rule == StripRule::Conservative,
+            fringe_strips: FRINGE_STRIPS,
         };
         let integrator = Integrator::new(
             spec.solver.scheme,

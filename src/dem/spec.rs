@@ -77,7 +77,10 @@ pub enum StripRule {
     /// the sideways force of a strip's cover changing where a face ends, the torque of a
     /// platen image turning, and a taper where rays graze a face. Conserves energy; the cover
     /// forces (about W, the double layer's energy per area) push overlapping faces apart
-    /// sideways.
+    /// sideways. The energy is made continuous in its gradient as well: each face is weighed
+    /// by a ramp over its last two strips at free ends and by a partition of unity across
+    /// joints, the strip energy is interpolated linearly between strip centres, and hits whose
+    /// ray starts inside the other plate fade out before the floor λ = −t/2.
     Conservative,
 }
 

@@ -52,6 +52,8 @@ pub struct ForceField {
     /// ([`crate::dem::spec::StripRule::Conservative`])
     /// instead of along each strip's ray.
     pub conservative: bool,
+    /// Length of the conservative rule's fringe ramps, in strips ([`super::fringe`]).
+    pub fringe_strips: f64,
 }
 
 impl ForceField {

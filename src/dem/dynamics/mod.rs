@@ -5,6 +5,7 @@ pub mod chain;
 pub mod contact;
 pub mod energy;
 pub mod forces;
+mod fringe;
 pub mod integrate;
 pub mod neighbours;
 pub mod stiffness;

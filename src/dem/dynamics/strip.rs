@@ -6,6 +6,7 @@ use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 use super::bodies::{Bodies, Cell};
 use super::forces::ForceField;
+use super::fringe::{Fringe, Hat};
 use super::neighbours::{Interactions, Neighbour};
 use super::stiffness::Sym2;
 use crate::dem::geometry::segment::{cross, Facing, Segment, V2};
@@ -156,8 +157,9 @@ const NO_HIT: Hit = Hit {
 };
 
 /// The law at one hit: net pressure P (Pa), dP/dh (Pa/m), the energy per unit area W̃ the
-/// strip carries (J/m²; cos²·W for a platen's image), W itself, and the table's cut-off (m,
-/// in the hit's own λ for a body, in h = 2λ for a wall).
+/// strip carries (J/m²; cos²·W for a platen's image), W itself, the table's cut-off (m, in
+/// the hit's own λ for a body, in h = 2λ for a wall), and the hit's [`fade`] q with the extra
+/// stiffness (N/m² per unit of Δs·cover) that its change with λ brings.
 #[derive(Debug, Clone, Copy, Default)]
 struct StripLaw {
     p: f64,
@@ -165,34 +167,85 @@ struct StripLaw {
     w: f64,
     w_raw: f64,
     h_cut: f64,
+    fade: f64,
+    fade_k: f64,
+    /// q′/q, 1/m.
+    fade_rate: f64,
 }
 
-/// Evaluate the law of `hit` (energies only when `with_w`).
+/// The conservative rule's fade q(λ) of a hit on a face that overlaps the strip's own plate
+/// (λ < 0, the ray starting inside the other plate), and dq/dλ: 1 for λ ≥ 0, falling smoothly
+/// (smoothstep) to 0 at the floor λ = −t/2 (t the thinner plate), past which hits are dropped.
+/// The hit's cover is multiplied by q, so its force and energy, and the share of the strip it
+/// screens from the face behind it, vanish continuously instead of jumping by P(h_min)·Δs
+/// where λ crosses the floor: plates that cross at a steep angle near a contact have strips
+/// whose λ runs through the floor within a fraction of a picometre of travel. The ray rule
+/// still drops such hits at the floor. Walls (an infinite `floor`) do not fade.
+#[inline]
+fn fade(lam: f64, floor: f64) -> (f64, f64) {
+    if lam >= 0.0 || !floor.is_finite() {
+        return (1.0, 0.0);
+    }
+    let t = ((lam - floor) / -floor).clamp(0.0, 1.0);
+    (t * t * (3.0 - 2.0 * t), 6.0 * t * (1.0 - t) / -floor)
+}
+
+/// Evaluate the law of `hit` from a strip of body `i` (energies only when `with_w`, or for a
+/// hit that fades under the `conservative` rule).
 fn strip_law(
     hit: &Hit,
     d: V2,
-    mi: crate::dem::mineral::MineralKind,
-    bodies: &Bodies,
-    tables: &PairTables,
+    i: usize,
+    (bodies, tables, conservative): (&Bodies, &PairTables, bool),
     with_w: bool,
 ) -> StripLaw {
-    let (t, h, cos2) = match hit.on.target {
+    let (t, h, cos2, floor) = match hit.on.target {
         Target::None => return StripLaw::default(),
-        Target::Body(j, _, _) => (tables.get(mi, bodies.mineral[j as usize]), hit.lam, 1.0),
+        Target::Body(j, _, _) => {
+            let ju = j as usize;
+            let floor = -0.5 * bodies.thick[i].min(bodies.thick[ju]);
+            let t = tables.get(bodies.mineral[i], bodies.mineral[ju]);
+            (t, hit.lam, 1.0, floor)
+        }
         Target::Wall(w) => {
             let c = d.dot(&wall_normal(w));
-            (tables.wall(mi), 2.0 * hit.lam, c * c)
+            (
+                tables.wall(bodies.mineral[i]),
+                2.0 * hit.lam,
+                c * c,
+                f64::NEG_INFINITY,
+            )
         }
     };
+    let (q, dq) = if conservative {
+        fade(hit.lam, floor)
+    } else {
+        (1.0, 0.0)
+    };
     let (p, dp) = t.eval(h);
-    let w_raw = if with_w { t.energy(h) } else { 0.0 };
+    let fading = q < 1.0;
+    let w_raw = if with_w || fading { t.energy(h) } else { 0.0 };
     let r = hit.on.taper;
+    // The cover carries q, so the energy is ½Δs·cover·q·W: its λ-gradient adds −q′W to qP,
+    // that is −(q′/q)W to P on the faded cover. Both change with λ at the rate q′P + q″W: a
+    // stiffness.
+    let (p_eff, fade_k) = if fading {
+        (
+            p - dq / q * w_raw,
+            dq * p.abs() + 6.0 / (floor * floor) * w_raw.abs(),
+        )
+    } else {
+        (p, 0.0)
+    };
     StripLaw {
-        p: r * p,
+        p: r * p_eff,
         dp: r * dp,
         w: r * cos2 * w_raw,
         w_raw,
         h_cut: t.h_cut,
+        fade: q,
+        fade_k: r * fade_k,
+        fade_rate: if fading { dq / q } else { 0.0 },
     }
 }
 
@@ -253,7 +306,10 @@ fn offer(slots: &mut [Offer], h: Offer) {
 ///
 /// A strip partly covered by a neighbour's face takes the covered fraction of its force, so
 /// forces change continuously as plates slide past each other's ends; the part a nearer face
-/// leaves uncovered goes to the next face behind it.
+/// leaves uncovered goes to the next face behind it. Under the conservative rule a strip's
+/// share is its hat (the energy density interpolated between strip centres) weighed by the
+/// face's ψ ([`super::fringe`]), so the gradient, the cover forces included, is continuous
+/// too where face ends pass strip boundaries, each other's ends and joints.
 pub(super) fn body_pass(
     i: usize,
     (bodies, segs, cell, tables, ff, inter): SceneRef,
@@ -286,12 +342,44 @@ pub(super) fn body_pass(
     let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
     let a = si.half_len;
-    let k = bodies.strips[i] as usize;
-    let ds = 2.0 * a / k as f64;
+    let k_face = bodies.strips[i] as usize;
+    let ds = 2.0 * a / k_face as f64;
+    // The conservative rule weighs the face by ψ (a ramp at free ends, a partition of unity
+    // across joints, its strips running on past a joint over half the ramp); the ray rule
+    // keeps the sharp face.
+    let plate = bodies.plate[i];
+    let joint_lo = i > 0 && bodies.plate[i - 1] == plate;
+    let joint_hi = i + 1 < bodies.len() && bodies.plate[i + 1] == plate;
+    let fringe = if ff.conservative {
+        Fringe::new(a, ff.fringe_strips * ds, joint_lo, joint_hi)
+    } else {
+        Fringe::new(a, 0.0, false, false)
+    };
+    let n_lo = ((-a - fringe.lo) / ds - 1e-9).ceil().max(0.0) as usize;
+    let n_hi = ((fringe.hi - a) / ds - 1e-9).ceil().max(0.0) as usize;
+    let k = n_lo + k_face + n_hi;
+    let x_start = -a - n_lo as f64 * ds;
+    // Under the conservative rule strip s stands for the hat φ_s around its centre (the
+    // energy density interpolated between centres) weighed by ψ; under the ray rule, for its
+    // own length of a sharp face.
+    let cons = ff.conservative;
+    let hat = |s: usize| Hat {
+        c: x_start + (s as f64 + 0.5) * ds,
+        ds,
+        first: s == 0,
+        last: s + 1 == k,
+    };
+    // A strip's capacity: its share of the face, exactly 1 under the ray rule.
+    let capacity = |s: usize| {
+        if cons {
+            fringe.weighted(f64::NEG_INFINITY, f64::INFINITY, &hat(s)) / ds
+        } else {
+            1.0
+        }
+    };
     best.clear();
     best.resize(4 * k, NO_OFFER);
     facings.clear();
-    let mi = bodies.mineral[i];
     let nbrs = inter.neighbours(i);
     for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
         let ju = j as usize;
@@ -300,7 +388,7 @@ pub(super) fn body_pass(
         sj.center = si.center + rel;
         let floor = -0.5 * si.thick.min(sj.thick);
         for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
-            let Some(f) = Facing::between(&si, &sj, rel, side) else {
+            let Some(f) = Facing::between_over(&si, &sj, rel, side, fringe.lo, fringe.hi) else {
                 continue;
             };
             // λ is linear in ξ: a face behind the floor at both ends of the interval is
@@ -325,8 +413,34 @@ pub(super) fn body_pass(
             });
             // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi] (truncation is
             // the floor of a non-negative number, and the ceiling follows from it).
-            let k_lo = ((f.xi_lo + a) / ds).max(0.0) as usize;
-            let x_hi = (f.xi_hi + a) / ds;
+            if cons {
+                // Centres whose hat reaches into [xi_lo, xi_hi].
+                let s_lo = ((f.xi_lo - x_start) / ds - 1.5).floor().max(0.0) as usize;
+                let s_hi = (((f.xi_hi - x_start) / ds + 0.5).ceil().max(0.0) as usize).min(k);
+                for s in s_lo..s_hi {
+                    let h = hat(s);
+                    let lam = f.lambda0 + f.lambda1 * h.c;
+                    if lam <= floor {
+                        continue;
+                    }
+                    let cover = fringe.weighted(f.xi_lo, f.xi_hi, &h) / ds * fade(lam, floor).0;
+                    if cover > 0.0 {
+                        let base = 2 * (side_idx * k + s);
+                        offer(
+                            &mut best[base..base + 2],
+                            Offer {
+                                lam,
+                                cover,
+                                xi: h.c,
+                                facing: fidx,
+                            },
+                        );
+                    }
+                }
+                continue;
+            }
+            let k_lo = ((f.xi_lo - x_start) / ds).max(0.0) as usize;
+            let x_hi = (f.xi_hi - x_start) / ds;
             let k_hi = if x_hi > 0.0 {
                 let t = x_hi as usize;
                 (if (t as f64) < x_hi { t + 1 } else { t }).min(k)
@@ -334,7 +448,7 @@ pub(super) fn body_pass(
                 0
             };
             for s in k_lo..k_hi {
-                let x0 = -a + s as f64 * ds;
+                let x0 = x_start + s as f64 * ds;
                 let lo = x0.max(f.xi_lo);
                 let hi = (x0 + ds).min(f.xi_hi);
                 if hi <= lo {
@@ -370,7 +484,8 @@ pub(super) fn body_pass(
         let d = nrm * side;
         let base_pt = si.center + nrm * (side * 0.5 * si.thick);
         for s in 0..k {
-            let xi = -a + (s as f64 + 0.5) * ds;
+            let cover = capacity(s);
+            let xi = x_start + (s as f64 + 0.5) * ds;
             let p = base_pt + u * xi;
             let base = 2 * (side_idx * k + s);
             let slots = &mut best[base..base + 2];
@@ -380,7 +495,7 @@ pub(super) fn body_pass(
                         slots,
                         Offer {
                             lam,
-                            cover: 1.0,
+                            cover,
                             xi,
                             facing: w0 + w as u32,
                         },
@@ -407,37 +522,53 @@ pub(super) fn body_pass(
         let side = if idx < k { 1.0 } else { -1.0 };
         let d = nrm * side;
         let face = nrm * (side * 0.5 * si.thick);
-        let x0 = -a + (idx % k) as f64 * ds;
+        let x0 = x_start + (idx % k) as f64 * ds;
+        let h_s = hat(idx % k);
+        let cap = capacity(idx % k);
         // The strip's energy is ½Δs [c₀ W₀ + w₁ W₁] with w₁ = min(c₁, 1 − c₀): the part the
         // nearest face leaves uncovered goes to the next one behind it. While it takes all of
         // that part (screened), the nearest face's edges move the farther face's energy too.
         let c0 = pair[0].cover;
-        let screened = pair[1].cover > 1.0 - c0;
-        // An end of a facing interval inside this strip, where j's face ends (not where i's
-        // own face does, at ±a).
-        let inside = |end: f64| end > x0 && end < x0 + ds && end.abs() < a;
+        let screened = pair[1].cover > cap - c0 + if ff.conservative { 1e-9 } else { 0.0 };
+        // An end of a facing interval where it moves this strip's energy: where j's face ends
+        // (not where i's own rays do), inside the strip under the ray rule, where ψφ > 0 under
+        // the conservative one.
+        let inside = |end: f64| {
+            if cons {
+                end.is_finite() && fringe.at(end) * h_s.at(end) > 0.0
+            } else {
+                end > x0 && end < x0 + ds && fringe.at(end) > 0.0
+            }
+        };
         let edges_in = |h: &Hit| inside(h.on.xlo) || inside(h.on.xhi);
-        let cons = ff.conservative;
+        // A fading nearest hit moves the share it screens as its λ changes.
+        let fade0 = cons && screened && pair[0].lam < 0.0;
         let need_w = [
             energy || (cons && (edges_in(&pair[0]) || pair[0].on.taper_d != 0.0)),
             energy
+                || fade0
                 || (cons
                     && (edges_in(&pair[1])
                         || (screened && edges_in(&pair[0]))
                         || pair[1].on.taper_d != 0.0)),
         ];
-        let weights = [c0, if screened { 1.0 - c0 } else { pair[1].cover }];
+        let weights = [c0, if screened { cap - c0 } else { pair[1].cover }];
         // A hit without weight needs no law, but for the energy the farther face's W takes
         // away from the nearer one's edges when it is screened.
         let needed = [
             weights[0] > 0.0,
-            weights[1] > 0.0 || (cons && screened && edges_in(&pair[0])),
+            weights[1] > 0.0 || fade0 || (cons && screened && edges_in(&pair[0])),
         ];
         let mut law = [StripLaw::default(); 2];
         for (rank, hit) in pair.iter().enumerate() {
             if needed[rank] {
-                law[rank] = strip_law(hit, d, mi, bodies, tables, need_w[rank]);
+                law[rank] = strip_law(hit, d, i, (bodies, tables, cons), need_w[rank]);
             }
+        }
+        // The screened share (capacity − c₀q₀) of the face behind grows as the nearest hit
+        // fades: ∂/∂λ₀ of its energy adds (q₀′/q₀)·W̃₁ to the nearest hit's P.
+        if fade0 {
+            law[0].p += law[0].fade_rate * law[1].w;
         }
         for (rank, hit) in pair.iter().enumerate() {
             let weight = weights[rank];
@@ -475,9 +606,20 @@ pub(super) fn body_pass(
                         if rank == 0 && screened {
                             dw -= law[1].w;
                         }
-                        let g = 0.5 * (dw * sign - 0.5 * dsw * p * hit.on.lam1);
+                        // The cover that the end moves is the faded one.
+                        dw *= law[rank].fade;
+                        // The hit stays at the strip's centre, so only the weight ψφ moves.
+                        let g = 0.5 * dw * fringe.at(end) * h_s.at(end) * sign;
                         let corner = face + u * end + d * (lam + hit.on.lam1 * (end - hit.xi));
                         edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
+                        // Where ψφ slopes the cover force changes with sliding: a stiffness.
+                        let ke = 0.5
+                            * dw.abs()
+                            * (fringe.slope(end) * h_s.at(end) + fringe.at(end) * h_s.slope(end));
+                        if ke > 0.0 {
+                            out.stiff_t.add(ke, u);
+                            r.stiff_t.add(ke, u);
+                        }
                     }
                     if lam >= law[rank].h_cut {
                         continue;
@@ -514,6 +656,9 @@ pub(super) fn body_pass(
                     // alone, a plate meeting another at an angle was too light for the unit
                     // step of density scaling (tests/dem.rs).
                     let kg = kk * hit.on.lam1.abs();
+                    // A fading hit's force changes with λ through its fade as well.
+                    let kk =
+                        kk + 0.5 * dsw / law[rank].fade.max(f64::MIN_POSITIVE) * law[rank].fade_k;
                     out.stiff += kk;
                     out.stiff_t.add(kk, d);
                     out.stiff_t.add_iso(kc + kg);

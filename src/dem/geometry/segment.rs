@@ -100,6 +100,19 @@ impl Facing {
     /// Where the rays from `a` (face `side` = ±1) meet b's near face, or None when they miss or
     /// run (almost) parallel to b. `rel` is b's centre relative to a's (minimum image).
     pub fn between(a: &Segment, b: &Segment, rel: V2, side: f64) -> Option<Facing> {
+        Facing::between_over(a, b, rel, side, -a.half_len, a.half_len)
+    }
+
+    /// [`Facing::between`] for rays cast from a's axis over ξ in [lo, hi], which may reach past
+    /// a's own ends (the fringe of the conservative strip rule).
+    pub fn between_over(
+        a: &Segment,
+        b: &Segment,
+        rel: V2,
+        side: f64,
+        lo: f64,
+        hi: f64,
+    ) -> Option<Facing> {
         let na = a.normal();
         let d = na * side;
         let ub = b.axis;
@@ -120,8 +133,8 @@ impl Facing {
         let lambda1 = -cross(ua, ub) / den;
         let eta0 = cross(r0, d) / den;
         let eta1 = -cross(ua, d) / den;
-        // ξ range where |η| ≤ a_b, intersected with a's own extent.
-        let (mut lo, mut hi) = (-a.half_len, a.half_len);
+        // ξ range where |η| ≤ a_b, intersected with the extent of the rays.
+        let (mut lo, mut hi) = (lo, hi);
         if eta1.abs() < 1e-15 {
             if eta0.abs() > b.half_len {
                 return None;
