@@ -62,12 +62,13 @@ enum Target {
 pub(super) const NO_REACTION: u32 = u32::MAX;
 
 /// Scratch of one thread's body passes: the facings of the body being passed, the two nearest
-/// hits of each strip (as [`Offer`]s into those facings), and where in [`BodyOut::reactions`]
-/// the reaction on each neighbour entry is (or [`NO_REACTION`]).
+/// hits of each strip (as [`Offer`]s into those facings), each strip's capacity, and where in
+/// [`BodyOut::reactions`] the reaction on each neighbour entry is (or [`NO_REACTION`]).
 #[derive(Debug, Default)]
 pub(super) struct PassScratch {
     facings: Vec<FacingRec>,
     best: Vec<Offer>,
+    caps: Vec<f64>,
     slot: Vec<u32>,
 }
 
@@ -317,6 +318,7 @@ pub(super) fn body_pass(
     PassScratch {
         facings,
         best,
+        caps,
         slot,
     }: &mut PassScratch,
     inbox: &[AtomicU32],
@@ -369,14 +371,16 @@ pub(super) fn body_pass(
         first: s == 0,
         last: s + 1 == k,
     };
-    // A strip's capacity: its share of the face, exactly 1 under the ray rule.
-    let capacity = |s: usize| {
+    // Each strip's capacity, its share of the face (exactly 1 under the ray rule), read by the
+    // walls' offers and by the screening of every strip.
+    caps.clear();
+    caps.extend((0..k).map(|s| {
         if cons {
             fringe.weighted(f64::NEG_INFINITY, f64::INFINITY, &hat(s)) / ds
         } else {
             1.0
         }
-    };
+    }));
     best.clear();
     best.resize(4 * k, NO_OFFER);
     facings.clear();
@@ -484,7 +488,7 @@ pub(super) fn body_pass(
         let d = nrm * side;
         let base_pt = si.center + nrm * (side * 0.5 * si.thick);
         for s in 0..k {
-            let cover = capacity(s);
+            let cover = caps[s];
             let xi = x_start + (s as f64 + 0.5) * ds;
             let p = base_pt + u * xi;
             let base = 2 * (side_idx * k + s);
@@ -524,7 +528,7 @@ pub(super) fn body_pass(
         let face = nrm * (side * 0.5 * si.thick);
         let x0 = x_start + (idx % k) as f64 * ds;
         let h_s = hat(idx % k);
-        let cap = capacity(idx % k);
+        let cap = caps[idx % k];
         // The strip's energy is ½Δs [c₀ W₀ + w₁ W₁] with w₁ = min(c₁, 1 − c₀): the part the
         // nearest face leaves uncovered goes to the next one behind it. While it takes all of
         // that part (screened), the nearest face's edges move the farther face's energy too.
