@@ -487,8 +487,7 @@ pub(super) fn body_pass(
     for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
         let d = nrm * side;
         let base_pt = si.center + nrm * (side * 0.5 * si.thick);
-        for s in 0..k {
-            let cover = caps[s];
+        for (s, &cover) in caps.iter().enumerate() {
             let xi = x_start + (s as f64 + 0.5) * ds;
             let p = base_pt + u * xi;
             let base = 2 * (side_idx * k + s);
