@@ -43,12 +43,33 @@ fn largest_force_step(b: &Bodies, mover: usize, watch: usize, x0: f64, x1: f64, 
     worst
 }
 
+/// Plate 0 lying; plate 1 3 nm above it, its left end over plate 0's right half; plate 2 a
+/// bent pair of segments 7 nm above plate 0 with its joint near plate 1's end, so that plate 0's
+/// strips there see three faces: plate 1 in front, the two segments behind.
+fn three_faces() -> Bodies {
+    let (two, ..) = two_plates(0.0, V2::zeros());
+    let t = two.thick[0];
+    let mut b = Bodies::default();
+    let c = V2::new(2e-6, 2e-6);
+    b.push(c, 0.0, 100e-9, t, M, 0, 80);
+    b.push(c + V2::new(130e-9, 3e-9), 0.0, 100e-9, t, M, 1, 80);
+    let joint_at = c + V2::new(28e-9, 7e-9);
+    for (sign, angle) in [(-1.0, 0.03f64), (1.0, -0.02f64)] {
+        let axis = V2::new(angle.cos(), angle.sin());
+        b.push(joint_at + axis * (sign * 50e-9), angle, 50e-9, t, M, 2, 40);
+    }
+    b
+}
+
 /// The conservative rule's forces are continuous where a face end passes another face's end
 /// (a free end, and the joint of a flexible plate) and where a plate stands steeply on
 /// another's face: halving the step of a slide halves the largest change of force a step,
 /// where a jump would keep it. Sharp faces had a jump of ½W where ends pass, the sideways cover
 /// force switching off at once, and a jump of P(h_min)·Δs where the ray of a strip near the
-/// standing plate's end crossed the floor λ = −t/2 inside the other plate.
+/// standing plate's end crossed the floor λ = −t/2 inside the other plate. Where a strip sees
+/// three faces (one in front, a bent plate's two joined segments behind), keeping only the
+/// nearest two, or ranking the segments apart, made the force jump where their distances
+/// cross.
 #[test]
 fn conservative_forces_are_continuous_where_face_ends_pass() {
     let (free, ..) = two_plates(0.0, V2::new(200e-9, 6e-9));
@@ -76,9 +97,11 @@ fn conservative_forces_are_continuous_where_face_ends_pass() {
             100e-9 * angle.sin() + t + 0.3e-9,
         ),
     );
+    let three = three_faces();
     let cases = [
         ("free end", &free, 1, 0, 8e-9),
         ("joint", &joint, 2, 0, 8e-9),
+        ("three faces", &three, 0, 0, 4e-9),
         ("steep crossing, lying plate", &steep, 1, 0, 1.5e-9),
         ("steep crossing, standing plate", &steep, 1, 1, 1.5e-9),
     ];
@@ -429,20 +452,31 @@ fn conservative_strip_forces_are_the_energy_gradient() {
     let t = Materials::from_spec(&JobSpec::default())
         .mineral(M)
         .particle_thickness();
-    let cases = [
+    let mut cases = vec![];
+    for (angle, offset, low) in [
         (0.2, V2::new(30e-9, 8e-9), None),
         (1.492, V2::new(60e-9, 40e-9), None),
         (0.1, V2::new(150e-9, 6e-9), Some(5e-9 + 0.5 * t)),
         (0.03, V2::new(198e-9, 6e-9), None),
-    ];
-    for (angle, offset, low) in cases {
-        let (mut b, cell, tables, mut ff) = two_plates(angle, offset);
-        ff.conservative = true;
+    ] {
+        let (mut b, ..) = two_plates(angle, offset);
         if let Some(y) = low {
             b.pos[0].y = y + 100e-9 * 0.1f64.sin();
             b.angle[0] = 0.1;
             b.pos[1].y = 2e-6;
         }
+        cases.push((format!("{angle}"), b));
+    }
+    // Where plate 0's strips see plate 1's ramp in front of a bent plate's joint, the segments
+    // screened together (sharing the rest), at the joint and 1.2 nm to either side of it.
+    for dx in [0.0, -1.2e-9, 1.2e-9] {
+        let mut b = three_faces();
+        b.pos[0].x += dx;
+        cases.push((format!("three faces {dx}"), b));
+    }
+    let (_, cell, tables, mut ff) = two_plates(0.0, V2::zeros());
+    ff.conservative = true;
+    for (angle, b) in cases {
         let eval = |b: &Bodies| {
             let mut inter = Interactions::default();
             inter.update(b, &cell, &ff);
@@ -452,9 +486,9 @@ fn conservative_strip_forces_are_the_energy_gradient() {
             f
         };
         let f = eval(&b);
-        let scale = f.force[0].norm().max(f.force[1].norm());
+        let scale = f.force.iter().map(|v| v.norm()).fold(0.0, f64::max);
         assert!(scale > 0.0, "case {angle}: the plates interact");
-        for i in 0..2 {
+        for i in 0..b.len() {
             for dof in 0..3 {
                 let h = if dof == 2 { 1e-7 } else { 1e-13 };
                 let mut u = [0.0; 2];

@@ -61,8 +61,8 @@ enum Target {
 /// An empty `Forces::inbox` slot.
 pub(super) const NO_REACTION: u32 = u32::MAX;
 
-/// Scratch of one thread's body passes: the facings of the body being passed, the two nearest
-/// hits of each strip (as [`Offer`]s into those facings), each strip's capacity, and where in
+/// Scratch of one thread's body passes: the facings of the body being passed, the [`SLOTS`]
+/// nearest hits of each strip (as [`Offer`]s into those facings), each strip's capacity, and where in
 /// [`BodyOut::reactions`] the reaction on each neighbour entry is (or [`NO_REACTION`]).
 #[derive(Debug, Default)]
 pub(super) struct PassScratch {
@@ -97,7 +97,7 @@ const NO_FACING_REC: FacingRec = FacingRec {
     taper_d: 0.0,
 };
 
-/// One strip's hit while the nearest two are sought: what varies along the facing, and the
+/// One strip's hit while the nearest [`SLOTS`] are sought: what varies along the facing, and the
 /// facing's index in [`PassScratch::facings`] ([`NO_FACING`] for none). 32 bytes to a
 /// [`Hit`]'s 80, so the search over the dozens of facings moves little memory.
 #[derive(Debug, Clone, Copy)]
@@ -292,15 +292,25 @@ fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, 
     r.torque -= g * cross(corner - rel, u);
 }
 
-/// Keep the two nearest hits of a strip (slot pair), nearest first.
+/// Hits kept per strip and side. The ray rule ranks the nearest two; the conservative rule
+/// screens along all three, so that where a strip sees one face and, behind it, the two joined
+/// segments of another plate meeting over the strip, the share left behind the nearest goes to
+/// both segments and does not swap from one to the other (a jump in the energy of
+/// ½Δs·W·|c₁ − c₂|) where their distances cross.
+const SLOTS: usize = 3;
+
+/// Keep the [`SLOTS`] nearest hits of a strip, nearest first (ties in the order offered).
 #[inline]
 fn offer(slots: &mut [Offer], h: Offer) {
-    if h.lam < slots[0].lam {
-        slots[1] = slots[0];
-        slots[0] = h;
-    } else if h.lam < slots[1].lam {
-        slots[1] = h;
+    let mut p = slots.len();
+    if h.lam >= slots[p - 1].lam {
+        return;
     }
+    while p > 1 && h.lam < slots[p - 2].lam {
+        slots[p - 1] = slots[p - 2];
+        p -= 1;
+    }
+    slots[p - 1] = h;
 }
 
 /// Body i's own pass: its strips against neighbours and walls, and its wall contacts.
@@ -382,7 +392,7 @@ pub(super) fn body_pass(
         }
     }));
     best.clear();
-    best.resize(4 * k, NO_OFFER);
+    best.resize(2 * SLOTS * k, NO_OFFER);
     facings.clear();
     let nbrs = inter.neighbours(i);
     for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
@@ -427,11 +437,21 @@ pub(super) fn body_pass(
                     if lam <= floor {
                         continue;
                     }
-                    let cover = fringe.weighted(f.xi_lo, f.xi_hi, &h) / ds * fade(lam, floor).0;
+                    // A hat wholly inside the facing interval is covered to its capacity.
+                    let whole = (s > 0 || f.xi_lo == f64::NEG_INFINITY)
+                        && (s + 1 < k || f.xi_hi == f64::INFINITY)
+                        && f.xi_lo <= h.c - ds
+                        && f.xi_hi >= h.c + ds;
+                    let share = if whole {
+                        caps[s]
+                    } else {
+                        fringe.weighted(f.xi_lo, f.xi_hi, &h) / ds
+                    };
+                    let cover = share * fade(lam, floor).0;
                     if cover > 0.0 {
-                        let base = 2 * (side_idx * k + s);
+                        let base = SLOTS * (side_idx * k + s);
                         offer(
-                            &mut best[base..base + 2],
+                            &mut best[base..base + SLOTS],
                             Offer {
                                 lam,
                                 cover,
@@ -461,9 +481,9 @@ pub(super) fn body_pass(
                 let xi = 0.5 * (lo + hi);
                 let lam = f.lambda0 + f.lambda1 * xi;
                 if lam > floor {
-                    let base = 2 * (side_idx * k + s);
+                    let base = SLOTS * (side_idx * k + s);
                     offer(
-                        &mut best[base..base + 2],
+                        &mut best[base..base + SLOTS],
                         Offer {
                             lam,
                             cover: (hi - lo) / ds,
@@ -490,8 +510,8 @@ pub(super) fn body_pass(
         for (s, &cover) in caps.iter().enumerate() {
             let xi = x_start + (s as f64 + 0.5) * ds;
             let p = base_pt + u * xi;
-            let base = 2 * (side_idx * k + s);
-            let slots = &mut best[base..base + 2];
+            let base = SLOTS * (side_idx * k + s);
+            let slots = &mut best[base..base + SLOTS];
             let mut consider = |lam: f64, w: u8| {
                 if lam > -0.5 * si.thick {
                     offer(
@@ -520,19 +540,67 @@ pub(super) fn body_pass(
         }
     }
     let mut last_partner = u32::MAX;
-    for (idx, offers) in best.chunks_exact(2).enumerate() {
-        let pair = [offers[0].expand(facings), offers[1].expand(facings)];
+    // Hits ranked: two under the ray rule, all [`SLOTS`] under the conservative one.
+    let ranks = if cons { SLOTS } else { 2 };
+    for (idx, offers) in best.chunks_exact(SLOTS).enumerate() {
+        let hits: [Hit; SLOTS] = std::array::from_fn(|r| offers[r].expand(facings));
         let side = if idx < k { 1.0 } else { -1.0 };
         let d = nrm * side;
         let face = nrm * (side * 0.5 * si.thick);
         let x0 = x_start + (idx % k) as f64 * ds;
         let h_s = hat(idx % k);
         let cap = caps[idx % k];
-        // The strip's energy is ½Δs [c₀ W₀ + w₁ W₁] with w₁ = min(c₁, 1 − c₀): the part the
-        // nearest face leaves uncovered goes to the next one behind it. While it takes all of
-        // that part (screened), the nearest face's edges move the farther face's energy too.
-        let c0 = pair[0].cover;
-        let screened = pair[1].cover > cap - c0 + if ff.conservative { 1e-9 } else { 0.0 };
+        // The strip's energy is ½Δs Σ w_r W̃_r. The faces take their covers w_r = c_r in order
+        // of distance while they fit in what the nearer ones leave of the capacity; the first
+        // that does not (screened) takes that rest R, the faces behind it nothing. Under the
+        // conservative rule the joined segments of one plate are ranked together as one face
+        // (a bent face), at the nearest of them; screened, they share R in proportion to their
+        // covers, so the energy does not depend on which of them is nearer. Otherwise a kink
+        // where their distances cross makes the force jump by ½PΔs·(c_B + c_C − R)·|n_B − n_C|.
+        let tol = if cons { 1e-9 } else { 0.0 };
+        let group = |r: usize| match hits[r].on.target {
+            Target::Body(j, _, _) if cons => bodies.plate[j as usize],
+            _ => u32::MAX - r as u32,
+        };
+        let mut weights = [0.0; SLOTS];
+        let mut in_sat = [false; SLOTS];
+        let mut seen = [false; SLOTS];
+        let mut rest = cap;
+        // The screened face: its rest R, its members' total cover, whether it has several.
+        let mut sat: Option<(f64, f64, bool)> = None;
+        for r in 0..ranks {
+            if seen[r] {
+                continue;
+            }
+            let g = group(r);
+            let mut members = [false; SLOTS];
+            let (mut cg, mut count) = (0.0, 0);
+            for m in r..ranks {
+                if !seen[m] && group(m) == g {
+                    members[m] = true;
+                    seen[m] = true;
+                    cg += hits[m].cover;
+                    count += 1;
+                }
+            }
+            if (r > 0 || cons) && cg > rest + tol {
+                for m in (r..ranks).filter(|&m| members[m]) {
+                    weights[m] = if count == 1 {
+                        rest
+                    } else {
+                        hits[m].cover * (rest / cg)
+                    };
+                    in_sat[m] = true;
+                }
+                sat = Some((rest, cg, count > 1));
+                break;
+            }
+            for m in (r..ranks).filter(|&m| members[m]) {
+                weights[m] = hits[m].cover;
+            }
+            rest -= cg;
+        }
+        let sat_multi = matches!(sat, Some((_, _, true)));
         // An end of a facing interval where it moves this strip's energy: where j's face ends
         // (not where i's own rays do), inside the strip under the ray rule, where ψφ > 0 under
         // the conservative one.
@@ -544,36 +612,54 @@ pub(super) fn body_pass(
             }
         };
         let edges_in = |h: &Hit| inside(h.on.xlo) || inside(h.on.xhi);
-        // A fading nearest hit moves the share it screens as its λ changes.
-        let fade0 = cons && screened && pair[0].lam < 0.0;
-        let need_w = [
-            energy || (cons && (edges_in(&pair[0]) || pair[0].on.taper_d != 0.0)),
-            energy
-                || fade0
-                || (cons
-                    && (edges_in(&pair[1])
-                        || (screened && edges_in(&pair[0]))
-                        || pair[1].on.taper_d != 0.0)),
-        ];
-        let weights = [c0, if screened { cap - c0 } else { pair[1].cover }];
-        // A hit without weight needs no law, but for the energy the farther face's W takes
-        // away from the nearer one's edges when it is screened.
-        let needed = [
-            weights[0] > 0.0,
-            weights[1] > 0.0 || fade0 || (cons && screened && edges_in(&pair[0])),
-        ];
-        let mut law = [StripLaw::default(); 2];
-        for (rank, hit) in pair.iter().enumerate() {
-            if needed[rank] {
-                law[rank] = strip_law(hit, d, i, (bodies, tables, cons), need_w[rank]);
+        // The screened face's W̃ is needed where the covers move its share R or its members'
+        // parts of it: an edge, or a fade (λ < 0) that changes a cover.
+        let sat_w = cons
+            && sat.is_some()
+            && (sat_multi
+                || (0..ranks).any(|r| {
+                    !in_sat[r] && weights[r] > 0.0 && (hits[r].lam < 0.0 || edges_in(&hits[r]))
+                }));
+        let mut law = [StripLaw::default(); SLOTS];
+        for (r, hit) in hits.iter().enumerate().take(ranks) {
+            let moves = in_sat[r] && sat_w;
+            if weights[r] > 0.0 || moves {
+                let need_w = energy || moves || (cons && (edges_in(hit) || hit.on.taper_d != 0.0));
+                // A lone screened face's share does not depend on its cover, so not on its fade.
+                let fades = cons && (sat_multi || !in_sat[r]);
+                law[r] = strip_law(hit, d, i, (bodies, tables, fades), need_w);
             }
         }
-        // The screened share (capacity − c₀q₀) of the face behind grows as the nearest hit
-        // fades: ∂/∂λ₀ of its energy adds (q₀′/q₀)·W̃₁ to the nearest hit's P.
-        if fade0 {
-            law[0].p += law[0].fade_rate * law[1].w;
+        // W̄, the screened face's energy per unit of its cover, and each hit's gain ∂E/∂c_r
+        // (per ½Δs): W̃_r − W̄ in front of it, (R/c)(W̃_r − W̄) for a member of it.
+        let w_bar = match sat {
+            None => 0.0,
+            Some((_, _, false)) => (0..ranks).find(|&r| in_sat[r]).map_or(0.0, |r| law[r].w),
+            Some((_, cg, true)) => {
+                (0..ranks)
+                    .filter(|&r| in_sat[r])
+                    .map(|r| hits[r].cover * law[r].w)
+                    .sum::<f64>()
+                    / cg
+            }
+        };
+        let mut gain = [0.0; SLOTS];
+        for r in 0..ranks {
+            gain[r] = match (in_sat[r], sat) {
+                (false, _) => law[r].w - w_bar,
+                (true, Some((rest, cg, true))) => rest / cg * (law[r].w - w_bar),
+                (true, _) => 0.0,
+            };
         }
-        for (rank, hit) in pair.iter().enumerate() {
+        // A fading hit's cover c_r = q_r·χ_r moves the energy by its gain: −(q_r′/q_r)·c_r·gain
+        // per unit λ, which on its weight w_r is (q_r′/q_r)·W̄ beside the −(q_r′/q_r)·W̃_r that
+        // the law already holds.
+        if sat.is_some() {
+            for l in &mut law[..ranks] {
+                l.p += l.fade_rate * w_bar;
+            }
+        }
+        for (rank, hit) in hits.iter().enumerate().take(ranks) {
             let weight = weights[rank];
             if weight <= 0.0 || hit.on.target == Target::None {
                 continue;
@@ -600,17 +686,12 @@ pub(super) fn body_pass(
                     // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
                     // the end moves the cover (by ±1/Δs) and the centre of the covered part
                     // (by ½), and so the energy.
-                    let own_cover = rank == 0 || !screened;
                     for (end, sign) in [(hit.on.xlo, -1.0), (hit.on.xhi, 1.0)] {
-                        if !cons || !inside(end) {
+                        // The cover that the end moves is the faded one.
+                        let dw = gain[rank] * law[rank].fade;
+                        if !cons || dw == 0.0 || !inside(end) {
                             continue;
                         }
-                        let mut dw = if own_cover { w } else { 0.0 };
-                        if rank == 0 && screened {
-                            dw -= law[1].w;
-                        }
-                        // The cover that the end moves is the faded one.
-                        dw *= law[rank].fade;
                         // The hit stays at the strip's centre, so only the weight ψφ moves.
                         let g = 0.5 * dw * fringe.at(end) * h_s.at(end) * sign;
                         let corner = face + u * end + d * (lam + hit.on.lam1 * (end - hit.xi));
