@@ -159,26 +159,52 @@ fn two_plates(angle_b: f64, offset: V2) -> (Bodies, Cell, PairTables, ForceField
     (b, cell, tables, ff)
 }
 
+/// Check 1: two parallel plates face to face push each other with P(h)·L from the tables, under
+/// either strip rule, rigid or as chains of joined segments (the conservative rule's ψ integrates
+/// to the plate length).
 #[test]
 fn parallel_plates_force_is_pressure_times_length() {
-    for gap_nm in [0.5, 2.0, 7.0, 20.0] {
-        let gap = gap_nm * 1e-9;
-        let t = Materials::from_spec(&JobSpec::default())
-            .mineral(M)
-            .particle_thickness();
-        let (b, cell, tables, ff) = two_plates(0.0, V2::new(0.0, gap + t));
-        let mut inter = Interactions::default();
-        inter.update(&b, &cell, &ff);
-        let mut f = Forces::default();
-        f.compute(&b, &[], &cell, &tables, &ff, &mut inter);
-        let want = tables.get(M, M).pressure(gap) * 200e-9;
-        let got = f.force[1].y;
-        assert!(
-            ((got - want) / want).abs() < 1e-6,
-            "h={gap_nm} nm: {got} vs {want}"
-        );
-        assert!(f.force[1].x.abs() < 1e-12 * want.abs());
-        assert!((f.force[0].y + got).abs() <= 1e-12 * want.abs());
+    let t = Materials::from_spec(&JobSpec::default())
+        .mineral(M)
+        .particle_thickness();
+    for conservative in [false, true] {
+        for segments in [1, 2] {
+            for gap_nm in [0.5, 2.0, 7.0, 20.0] {
+                let gap = gap_nm * 1e-9;
+                let (_, cell, tables, mut ff) = two_plates(0.0, V2::zeros());
+                ff.conservative = conservative;
+                // Two 200 nm plates face to face, each of `segments` joined segments.
+                let mut b = Bodies::default();
+                let half = 100e-9 / segments as f64;
+                for (plate, y) in [(0, 2e-6), (1, 2e-6 + gap + t)] {
+                    for s in 0..segments {
+                        let x = 2e-6 - 100e-9 + (2 * s + 1) as f64 * half;
+                        b.push(V2::new(x, y), 0.0, half, t, M, plate, 80 / segments);
+                    }
+                }
+                let mut inter = Interactions::default();
+                inter.update(&b, &cell, &ff);
+                let mut f = Forces::default();
+                f.compute(&b, &[], &cell, &tables, &ff, &mut inter);
+                let want = tables.get(M, M).pressure(gap) * 200e-9;
+                let on = |plate: u32| -> V2 {
+                    (0..b.len())
+                        .filter(|&s| b.plate[s] == plate)
+                        .map(|s| f.force[s])
+                        .sum()
+                };
+                let (lower, upper) = (on(0), on(1));
+                let case =
+                    format!("conservative {conservative}, {segments} segments, h={gap_nm} nm");
+                assert!(
+                    ((upper.y - want) / want).abs() < 1e-6,
+                    "{case}: {} vs {want}",
+                    upper.y
+                );
+                assert!(upper.x.abs() < 1e-12 * want.abs(), "{case}");
+                assert!((lower.y + upper.y).abs() <= 1e-12 * want.abs(), "{case}");
+            }
+        }
     }
 }
 

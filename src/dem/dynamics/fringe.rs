@@ -1,15 +1,18 @@
 //! The weight ψ(ξ) of a segment's face along its axis for the conservative strip rule: 1 on the
 //! face, falling linearly to 0 over the last length ℓ before a free end of the plate, and from 1
 //! to 0 across a joint (over ℓ centred on it) so that two joined segments' weights sum to one.
-//! No ray starts past a free end: there it would cross the plate the end rests on.
+//! No ray starts past a free end: there it would cross the plate the end rests on. Each free
+//! end's ramp loses ℓ/2 of the plate's length, so ψ stands at L/(L − ℓ) on the flat part of a
+//! plate of length L with two free ends: the weights integrate to L, and two parallel plates
+//! face to face push each other with P·L, as the ray rule and physics.md §5 have it.
 //!
 //! With sharp face ends the strip energy ½W·(covered length) has a kink wherever a neighbour's
 //! face end passes one of this face's ends (at a free end or at a joint): the sideways cover
 //! force ½W switches off at once. Weighing the covered length by ψ makes that force ½W·ψ(ξ_end),
 //! continuous, at the price of a stiffness ½W/ℓ along the axis while an end is in a ramp.
 
-/// ψ of one segment in its own axis coordinate ξ (m): 1 between the ramps, 0 outside
-/// [`Fringe::lo`, `Fringe::hi`].
+/// ψ of one segment in its own axis coordinate ξ (m): [`Fringe::height`] between the ramps,
+/// 0 outside [`Fringe::lo`, `Fringe::hi`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Fringe {
     /// Where ψ reaches 0 below and above, m.
@@ -17,18 +20,26 @@ pub(super) struct Fringe {
     pub(super) hi: f64,
     /// Length of each ramp, m (0: a sharp face on [lo, hi]).
     pub(super) ell: f64,
+    /// ψ on the flat part: L/(L − ℓ) for a plate of length L (1 for a sharp face).
+    pub(super) height: f64,
 }
 
 impl Fringe {
     /// The weight of a face of half length `a` whose ends are free or joints (`joint_lo`,
-    /// `joint_hi`), with ramps of length `ell` (at most `a`, so the two never overlap).
-    pub(super) fn new(a: f64, ell: f64, joint_lo: bool, joint_hi: bool) -> Fringe {
+    /// `joint_hi`), with ramps of length `ell` (at most `a`, so the two never overlap), on a
+    /// plate of length `plate_len` (m) with two free ends.
+    pub(super) fn new(a: f64, ell: f64, joint_lo: bool, joint_hi: bool, plate_len: f64) -> Fringe {
         let ell = ell.clamp(0.0, a);
         let reach = |joint: bool| if joint { 0.5 * ell } else { 0.0 };
         Fringe {
             lo: -a - reach(joint_lo),
             hi: a + reach(joint_hi),
             ell,
+            height: if ell > 0.0 {
+                plate_len / (plate_len - ell)
+            } else {
+                1.0
+            },
         }
     }
 
@@ -38,18 +49,19 @@ impl Fringe {
             return 0.0;
         }
         if self.ell == 0.0 {
-            return 1.0;
+            return self.height;
         }
-        ((self.hi - x) / self.ell)
-            .min((x - self.lo) / self.ell)
-            .min(1.0)
+        self.height
+            * ((self.hi - x) / self.ell)
+                .min((x - self.lo) / self.ell)
+                .min(1.0)
     }
 
     /// |dψ/dξ| at ξ, 1/m.
     pub(super) fn slope(&self, x: f64) -> f64 {
         let psi = self.at(x);
-        if psi > 0.0 && psi < 1.0 {
-            1.0 / self.ell
+        if psi > 0.0 && psi < self.height {
+            self.height / self.ell
         } else {
             0.0
         }
@@ -110,7 +122,7 @@ impl Fringe {
         let (s0, s1) = hat.support();
         // The common case: a whole inner hat on the flat part of ψ.
         if x0 <= s0 && x1 >= s1 && s0 >= self.lo + self.ell && s1 <= self.hi - self.ell {
-            return hat.ds;
+            return self.height * hat.ds;
         }
         let (x0, x1) = (x0.max(self.lo).max(s0), x1.min(self.hi).min(s1));
         if x1 <= x0 {
@@ -157,7 +169,7 @@ mod tests {
     #[test]
     fn the_weight_of_psi_is_its_quadrature() {
         for (jl, jh) in [(false, false), (true, false), (false, true), (true, true)] {
-            let f = Fringe::new(25e-9, 4.8e-9, jl, jh);
+            let f = Fringe::new(25e-9, 4.8e-9, jl, jh, 100e-9);
             for (x0, x1) in [
                 (-40e-9, 40e-9),
                 (-27e-9, -21e-9),
@@ -177,7 +189,7 @@ mod tests {
     #[test]
     fn hats_partition_unity_and_their_weights_are_exact() {
         let (a, ds) = (25e-9, 2.5e-9);
-        let f = Fringe::new(a, 2.0 * ds, true, false);
+        let f = Fringe::new(a, 2.0 * ds, true, false, 4.0 * a);
         let k = 21;
         let x_start = -a - ds;
         let hats: Vec<Hat> = (0..k)
@@ -209,22 +221,24 @@ mod tests {
         }
     }
 
-    /// Two joined segments' weights sum to one across the joint; a free end loses ℓ/2 of the
-    /// face to its ramp.
+    /// Two joined segments' weights add up across the joint to the height of their flat parts,
+    /// and the weights of a plate, rigid or of two segments, integrate to its length.
     #[test]
-    fn joints_partition_unity_and_free_ends_keep_the_face() {
+    fn joints_partition_the_face_and_plates_keep_their_length() {
         let (a, ell) = (25e-9, 4.8e-9);
-        let left = Fringe::new(a, ell, false, true);
-        let right = Fringe::new(a, ell, true, false);
+        let left = Fringe::new(a, ell, false, true, 4.0 * a);
+        let right = Fringe::new(a, ell, true, false, 4.0 * a);
+        let height = left.at(0.0);
+        assert!((height - 4.0 * a / (4.0 * a - ell)).abs() < 1e-15);
         for s in 0..100 {
             let x = -3e-9 + 6e-9 * s as f64 / 99.0;
             let sum = left.at(x + a) + right.at(x - a);
-            assert!((sum - 1.0).abs() < 1e-12, "{x}: {sum}");
+            assert!((sum - height).abs() < 1e-12, "{x}: {sum}");
         }
-        assert!(
-            (left.weighted(-a + ell, a - 0.5 * ell, &FLAT) - (2.0 * a - 1.5 * ell)).abs() < 1e-20
-        );
-        assert!((left.weighted(-1.0, 1.0, &FLAT) - (2.0 * a - 0.5 * ell)).abs() < 1e-18);
+        let pair = left.weighted(-1.0, 1.0, &FLAT) + right.weighted(-1.0, 1.0, &FLAT);
+        assert!((pair - 4.0 * a).abs() < 1e-12 * a, "{pair}");
+        let rigid = Fringe::new(a, ell, false, false, 2.0 * a);
+        assert!((rigid.weighted(-1.0, 1.0, &FLAT) - 2.0 * a).abs() < 1e-12 * a);
         assert_eq!(left.at(-a), 0.0);
     }
 }

@@ -356,16 +356,27 @@ pub(super) fn body_pass(
     let a = si.half_len;
     let k_face = bodies.strips[i] as usize;
     let ds = 2.0 * a / k_face as f64;
-    // The conservative rule weighs the face by ψ (a ramp at free ends, a partition of unity
-    // across joints, its strips running on past a joint over half the ramp); the ray rule
-    // keeps the sharp face.
+    // The conservative rule weighs the face by ψ (a ramp at free ends, joined segments' ψ
+    // adding up across joints, its strips running on past a joint over half the ramp, the
+    // whole raised so that the plate's ψ integrates to its length); the ray rule keeps the
+    // sharp face.
     let plate = bodies.plate[i];
     let joint_lo = i > 0 && bodies.plate[i - 1] == plate;
     let joint_hi = i + 1 < bodies.len() && bodies.plate[i + 1] == plate;
     let fringe = if ff.conservative {
-        Fringe::new(a, ff.fringe_strips * ds, joint_lo, joint_hi)
+        // The plate's segments are consecutive bodies.
+        let first = (0..i)
+            .rev()
+            .take_while(|&s| bodies.plate[s] == plate)
+            .last()
+            .unwrap_or(i);
+        let plate_len = (first..bodies.len())
+            .take_while(|&s| bodies.plate[s] == plate)
+            .map(|s| 2.0 * bodies.half_len[s])
+            .sum();
+        Fringe::new(a, ff.fringe_strips * ds, joint_lo, joint_hi, plate_len)
     } else {
-        Fringe::new(a, 0.0, false, false)
+        Fringe::new(a, 0.0, false, false, 2.0 * a)
     };
     let n_lo = ((-a - fringe.lo) / ds - 1e-9).ceil().max(0.0) as usize;
     let n_hi = ((fringe.hi - a) / ds - 1e-9).ceil().max(0.0) as usize;
@@ -732,7 +743,7 @@ pub(super) fn body_pass(
                     let kk = 0.5 * dp.abs() * dsw;
                     // A strip that covers only part of its length changes its force as the
                     // cover changes, by P per unit length of sliding: a stiffness too.
-                    let kc = if weight < 1.0 { 0.5 * p.abs() } else { 0.0 };
+                    let kc = if weight < cap { 0.5 * p.abs() } else { 0.0 };
                     // The ray's length λ to j's face changes with i's position along n_j/cos θ
                     // (θ between the ray and j's normal), so the strip's stiffness is the
                     // rank-one d ⊗ n_j·kk/cos θ, whose norm kk/cos θ ≤ kk(1 + |tan θ|) exceeds
