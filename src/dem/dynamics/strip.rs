@@ -442,7 +442,7 @@ pub(super) fn body_pass(
                 // Centres whose hat reaches into [xi_lo, xi_hi].
                 let s_lo = ((f.xi_lo - x_start) / ds - 1.5).floor().max(0.0) as usize;
                 let s_hi = (((f.xi_hi - x_start) / ds + 0.5).ceil().max(0.0) as usize).min(k);
-                for s in s_lo..s_hi {
+                for (s, &cap_s) in caps.iter().enumerate().take(s_hi).skip(s_lo) {
                     let h = hat(s);
                     let lam = f.lambda0 + f.lambda1 * h.c;
                     if lam <= floor {
@@ -454,7 +454,7 @@ pub(super) fn body_pass(
                         && f.xi_lo <= h.c - ds
                         && f.xi_hi >= h.c + ds;
                     let share = if whole {
-                        caps[s]
+                        cap_s
                     } else {
                         fringe.weighted(f.xi_lo, f.xi_hi, &h) / ds
                     };
