@@ -62,8 +62,9 @@ enum Target {
 pub(super) const NO_REACTION: u32 = u32::MAX;
 
 /// Scratch of one thread's body passes: the facings of the body being passed, the [`SLOTS`]
-/// nearest hits of each strip (as [`Offer`]s into those facings), each strip's capacity, and where in
-/// [`BodyOut::reactions`] the reaction on each neighbour entry is (or [`NO_REACTION`]).
+/// nearest hits of each strip (as [`Offer`]s into those facings), each strip's capacity, and
+/// where in [`BodyOut::reactions`] the reaction on each neighbour entry is (or
+/// [`NO_REACTION`]).
 #[derive(Debug, Default)]
 pub(super) struct PassScratch {
     facings: Vec<FacingRec>,
@@ -295,8 +296,8 @@ fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, 
 /// Hits kept per strip and side. The ray rule ranks the nearest two; the conservative rule
 /// screens along all three, so that where a strip sees one face and, behind it, the two joined
 /// segments of another plate meeting over the strip, the share left behind the nearest goes to
-/// both segments and does not swap from one to the other (a jump in the energy of
-/// ½Δs·W·|c₁ − c₂|) where their distances cross.
+/// both segments (ranked as one face, [`body_pass`]) and does not swap from one to the other
+/// where their distances cross (a jump in the energy of ½Δs·W·|c₁ − c₂|).
 const SLOTS: usize = 3;
 
 /// Keep the [`SLOTS`] nearest hits of a strip, nearest first (ties in the order offered).
