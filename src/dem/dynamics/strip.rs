@@ -404,7 +404,10 @@ pub(super) fn body_pass(
         }
     }));
     best.clear();
-    best.resize(2 * SLOTS * k, NO_OFFER);
+    // Hits kept and ranked a strip: two under the ray rule, all [`SLOTS`] under the
+    // conservative one.
+    let ranks = if cons { SLOTS } else { 2 };
+    best.resize(2 * ranks * k, NO_OFFER);
     facings.clear();
     let nbrs = inter.neighbours(i);
     for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
@@ -461,9 +464,9 @@ pub(super) fn body_pass(
                     };
                     let cover = share * fade(lam, floor).0;
                     if cover > 0.0 {
-                        let base = SLOTS * (side_idx * k + s);
+                        let base = ranks * (side_idx * k + s);
                         offer(
-                            &mut best[base..base + SLOTS],
+                            &mut best[base..base + ranks],
                             Offer {
                                 lam,
                                 cover,
@@ -493,9 +496,9 @@ pub(super) fn body_pass(
                 let xi = 0.5 * (lo + hi);
                 let lam = f.lambda0 + f.lambda1 * xi;
                 if lam > floor {
-                    let base = SLOTS * (side_idx * k + s);
+                    let base = ranks * (side_idx * k + s);
                     offer(
-                        &mut best[base..base + SLOTS],
+                        &mut best[base..base + ranks],
                         Offer {
                             lam,
                             cover: (hi - lo) / ds,
@@ -522,8 +525,8 @@ pub(super) fn body_pass(
         for (s, &cover) in caps.iter().enumerate() {
             let xi = x_start + (s as f64 + 0.5) * ds;
             let p = base_pt + u * xi;
-            let base = SLOTS * (side_idx * k + s);
-            let slots = &mut best[base..base + SLOTS];
+            let base = ranks * (side_idx * k + s);
+            let slots = &mut best[base..base + ranks];
             let mut consider = |lam: f64, w: u8| {
                 if lam > -0.5 * si.thick {
                     offer(
@@ -552,10 +555,9 @@ pub(super) fn body_pass(
         }
     }
     let mut last_partner = u32::MAX;
-    // Hits ranked: two under the ray rule, all [`SLOTS`] under the conservative one.
-    let ranks = if cons { SLOTS } else { 2 };
-    for (idx, offers) in best.chunks_exact(SLOTS).enumerate() {
-        let hits: [Hit; SLOTS] = std::array::from_fn(|r| offers[r].expand(facings));
+    for (idx, offers) in best.chunks_exact(ranks).enumerate() {
+        let hits: [Hit; SLOTS] =
+            std::array::from_fn(|r| offers.get(r).map_or(NO_HIT, |o| o.expand(facings)));
         let side = if idx < k { 1.0 } else { -1.0 };
         let d = nrm * side;
         let face = nrm * (side * 0.5 * si.thick);
@@ -569,48 +571,61 @@ pub(super) fn body_pass(
         // (a bent face), at the nearest of them; screened, they share R in proportion to their
         // covers, so the energy does not depend on which of them is nearer. Otherwise a kink
         // where their distances cross makes the force jump by ½PΔs·(c_B + c_C − R)·|n_B − n_C|.
-        let tol = if cons { 1e-9 } else { 0.0 };
+        let tol = 1e-9;
         let group = |r: usize| match hits[r].on.target {
-            Target::Body(j, _, _) if cons => bodies.plate[j as usize],
+            Target::Body(j, _, _) => bodies.plate[j as usize],
             _ => u32::MAX - r as u32,
         };
         let mut weights = [0.0; SLOTS];
         let mut in_sat = [false; SLOTS];
-        let mut seen = [false; SLOTS];
-        let mut rest = cap;
         // The screened face: its rest R, its members' total cover, whether it has several.
         let mut sat: Option<(f64, f64, bool)> = None;
-        for r in 0..ranks {
-            if seen[r] {
-                continue;
-            }
-            let g = group(r);
-            let mut members = [false; SLOTS];
-            let (mut cg, mut count) = (0.0, 0);
-            for m in r..ranks {
-                if !seen[m] && group(m) == g {
-                    members[m] = true;
-                    seen[m] = true;
-                    cg += hits[m].cover;
-                    count += 1;
+        if cons {
+            let mut seen = [false; SLOTS];
+            let mut rest = cap;
+            for r in 0..ranks {
+                if seen[r] {
+                    continue;
                 }
-            }
-            if (r > 0 || cons) && cg > rest + tol {
+                let g = group(r);
+                let mut members = [false; SLOTS];
+                let (mut cg, mut count) = (0.0, 0);
+                for m in r..ranks {
+                    if !seen[m] && group(m) == g {
+                        members[m] = true;
+                        seen[m] = true;
+                        cg += hits[m].cover;
+                        count += 1;
+                    }
+                }
+                if cg > rest + tol {
+                    for m in (r..ranks).filter(|&m| members[m]) {
+                        weights[m] = if count == 1 {
+                            rest
+                        } else {
+                            hits[m].cover * (rest / cg)
+                        };
+                        in_sat[m] = true;
+                    }
+                    sat = Some((rest, cg, count > 1));
+                    break;
+                }
                 for m in (r..ranks).filter(|&m| members[m]) {
-                    weights[m] = if count == 1 {
-                        rest
-                    } else {
-                        hits[m].cover * (rest / cg)
-                    };
-                    in_sat[m] = true;
+                    weights[m] = hits[m].cover;
                 }
-                sat = Some((rest, cg, count > 1));
-                break;
+                rest -= cg;
             }
-            for m in (r..ranks).filter(|&m| members[m]) {
-                weights[m] = hits[m].cover;
+        } else {
+            // The ray rule: the nearest hit takes its cover, the next at most the rest.
+            weights[0] = hits[0].cover;
+            let rest = cap - hits[0].cover;
+            if hits[1].cover > rest {
+                weights[1] = rest;
+                in_sat[1] = true;
+                sat = Some((rest, hits[1].cover, false));
+            } else {
+                weights[1] = hits[1].cover;
             }
-            rest -= cg;
         }
         let sat_multi = matches!(sat, Some((_, _, true)));
         // An end of a facing interval where it moves this strip's energy: where j's face ends
@@ -645,6 +660,7 @@ pub(super) fn body_pass(
         // W̄, the screened face's energy per unit of its cover, and each hit's gain ∂E/∂c_r
         // (per ½Δs): W̃_r − W̄ in front of it, (R/c)(W̃_r − W̄) for a member of it.
         let w_bar = match sat {
+            _ if !cons => 0.0,
             None => 0.0,
             Some((_, _, false)) => (0..ranks).find(|&r| in_sat[r]).map_or(0.0, |r| law[r].w),
             Some((_, cg, true)) => {
@@ -656,17 +672,19 @@ pub(super) fn body_pass(
             }
         };
         let mut gain = [0.0; SLOTS];
-        for r in 0..ranks {
-            gain[r] = match (in_sat[r], sat) {
-                (false, _) => law[r].w - w_bar,
-                (true, Some((rest, cg, true))) => rest / cg * (law[r].w - w_bar),
-                (true, _) => 0.0,
-            };
+        if cons {
+            for r in 0..ranks {
+                gain[r] = match (in_sat[r], sat) {
+                    (false, _) => law[r].w - w_bar,
+                    (true, Some((rest, cg, true))) => rest / cg * (law[r].w - w_bar),
+                    (true, _) => 0.0,
+                };
+            }
         }
         // A fading hit's cover c_r = q_r·χ_r moves the energy by its gain: −(q_r′/q_r)·c_r·gain
         // per unit λ, which on its weight w_r is (q_r′/q_r)·W̄ beside the −(q_r′/q_r)·W̃_r that
         // the law already holds.
-        if sat.is_some() {
+        if cons && sat.is_some() {
             for l in &mut law[..ranks] {
                 l.p += l.fade_rate * w_bar;
             }
