@@ -267,22 +267,35 @@ fn inclined_plates_obey_newtons_third_law() {
 /// each plate's force and torque in its own position and angle come from central differences:
 /// the spectral norm of the force Jacobian must not exceed the largest eigenvalue of the
 /// stiffness tensor, nor |∂τ/∂θ| the rotational stiffness of the inertia, max(k_θ, k a²/3).
+///
+/// Under the conservative rule the force is normal to the face hit, so its stiffness is kk/cos²θ
+/// along that normal, with levers to the hit point; weighed as the ray rule's kk(1 + |tan θ|)
+/// along the ray, the Jacobian's norm reached 4 times the reported stiffness at 85° and |∂τ/∂θ|
+/// 300 times the rotational one at 70° (plates that crossed at such angles rattled without
+/// settling in random montmorillonite). Its rotational estimate leaves out part of the change of
+/// the cover forces where a face ends over the strips, and is held to half of |∂τ/∂θ|: the unit
+/// step of density scaling is stable while the real stiffness stays below 1/f² (8.2 at the
+/// default f = 0.35) times the one the mass is set from.
 #[test]
 fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
     let t = Materials::from_spec(&JobSpec::default())
         .mineral(M)
         .particle_thickness();
-    let cases = [30.0f64, 60.0, 80.0, 85.0]
-        .into_iter()
-        .flat_map(|d| [(d, 1e-9), (d, 5e-9), (d, 15e-9)]);
-    for (deg, gap) in cases {
+    let cases = [false, true].into_iter().flat_map(|cons| {
+        [30.0f64, 60.0, 70.0, 80.0, 85.0]
+            .into_iter()
+            .flat_map(move |d| [(cons, d, 1e-9), (cons, d, 5e-9), (cons, d, 15e-9)])
+    });
+    for (cons, deg, gap) in cases {
         // Plate B's lower corner `gap` above the middle of plate A's face, B turned by `deg`:
         // at the wider gaps more of B's rays are longer than their lever arms ξ, so the part
         // λ tan θ of a ray's change in length as B turns (ξ + λ tan θ per radian) weighs more.
         let th = deg.to_radians();
         let end = V2::new(0.0, 0.5 * t + gap + 0.5 * t * th.cos());
         let offset = end + V2::new(th.cos(), th.sin()) * 100e-9;
-        let (b0, cell, tables, ff) = two_plates(th, offset);
+        let (b0, cell, tables, mut ff) = two_plates(th, offset);
+        ff.conservative = cons;
+        let rule = if cons { "conservative" } else { "ray" };
         let forces_at = |b: &Bodies| {
             let mut inter = Interactions::default();
             inter.update(b, &cell, &ff);
@@ -291,7 +304,10 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
             f
         };
         let f0 = forces_at(&b0);
-        assert!(f0.force[0].norm() > 0.0, "{deg}°: the plates interact");
+        assert!(
+            f0.force[0].norm() > 0.0,
+            "{rule}, {deg}°: the plates interact"
+        );
         for i in 0..2 {
             let h = 1e-12;
             let mut jac = [[0.0; 2]; 2];
@@ -314,7 +330,7 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
             let k_mass = f0.stiff_t[i].eigenvalues().0;
             assert!(
                 k_mass >= norm,
-                "{deg}°, gap {gap:e}, plate {i}: stiffness {k_mass:.3e} < Jacobian norm {norm:.3e}"
+                "{rule}, {deg}°, gap {gap:e}, plate {i}: stiffness {k_mass:.3e} < Jacobian norm {norm:.3e}"
             );
             let (mut bp, mut bm) = (b0.clone(), b0.clone());
             let dth = 1e-6;
@@ -322,9 +338,10 @@ fn the_mass_bounds_the_strip_stiffness_of_inclined_plates() {
             bm.angle[i] -= dth;
             let dtq = (forces_at(&bp).torque[i] - forces_at(&bm).torque[i]) / (2.0 * dth);
             let k_rot = f0.rot_stiff[i].max(f0.stiff[i] * b0.half_len[i].powi(2) / 3.0);
+            let need = if cons { 0.5 } else { 1.0 };
             assert!(
-                k_rot >= dtq.abs(),
-                "{deg}°, gap {gap:e}, plate {i}: rotational stiffness {k_rot:.3e} < |∂τ/∂θ| {:.3e}",
+                k_rot >= need * dtq.abs(),
+                "{rule}, {deg}°, gap {gap:e}, plate {i}: rotational stiffness {k_rot:.3e} < |∂τ/∂θ| {:.3e}",
                 dtq.abs()
             );
         }

@@ -178,13 +178,19 @@ impl Forces {
                 let pair = (i as usize, j as usize, k);
                 contact(pair, bodies, segs, cell, tables, ff, tang, out, cf);
             });
-        self.reduce(bodies, bonds, inter);
+        self.reduce(bodies, bonds, inter, ff.conservative);
     }
 
     /// Each body gathers what acts on it, in parallel and in a fixed order (its own strips,
     /// then its neighbour entries in list order: their strips' reactions and the contacts), so
     /// the sums do not depend on the thread count; then the joints and the platen totals.
-    fn reduce(&mut self, bodies: &Bodies, bonds: &[Bond], inter: &Interactions) {
+    fn reduce(
+        &mut self,
+        bodies: &Bodies,
+        bonds: &[Bond],
+        inter: &Interactions,
+        conservative: bool,
+    ) {
         let n = bodies.len();
         let (outs, inbox) = (&self.outs, &self.inbox);
         let (contacts, contact_forces) = (&self.contacts, &self.contact_forces);
@@ -215,7 +221,13 @@ impl Forces {
                     s.torque += r.torque;
                     s.stiff += r.stiff;
                     s.stiff_t = s.stiff_t.plus(r.stiff_t);
-                    s.rot_stiff += r.stiff * a2;
+                    // The ray rule weighs the reactions' turn at the plate's mean lever; the
+                    // conservative rule reports each hit's own lever.
+                    s.rot_stiff += if conservative {
+                        r.rot_stiff
+                    } else {
+                        r.stiff * a2
+                    };
                     s.scale += r.scale;
                 }
                 let p = inter.nbr[e].pair as usize;

@@ -19,6 +19,9 @@ pub(super) struct Reaction {
     pub(super) torque: f64,
     pub(super) stiff: f64,
     pub(super) stiff_t: Sym2,
+    /// Rotational stiffness on the neighbour, N·m/m (the conservative rule only: the ray
+    /// rule's reduction weighs `stiff` at the neighbour's mean lever instead).
+    pub(super) rot_stiff: f64,
     /// Sum of the strip forces' magnitudes, N/m.
     pub(super) scale: f64,
 }
@@ -713,6 +716,12 @@ pub(super) fn body_pass(
                         inbox[nbrs[e].mirror as usize].store(slot[e], Relaxed);
                     }
                     let r = &mut out.reactions[slot[e] as usize];
+                    // Where the hit lies, j's normal, the cosine between it and the ray, and
+                    // the levers of i's and j's turns on λ (conservative rule).
+                    let at = lever + d * lam;
+                    let nj = segs[ju].normal();
+                    let c = d.dot(&nj).abs();
+                    let (li, lj) = (cross(at, nj).abs(), cross(at - rel, nj).abs());
                     // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
                     // the end moves the cover (by ±1/Δs) and the centre of the covered part
                     // (by ½), and so the energy.
@@ -723,7 +732,8 @@ pub(super) fn body_pass(
                             continue;
                         }
                         // The hit stays at the strip's centre, so only the weight ψφ moves.
-                        let g = 0.5 * dw * fringe.at(end) * h_s.at(end) * sign;
+                        let wpsi = 0.5 * law[rank].fade * fringe.at(end) * h_s.at(end);
+                        let g = wpsi * gain[rank] * sign;
                         let corner = face + u * end + d * (lam + hit.on.lam1 * (end - hit.xi));
                         edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
                         // Where ψφ slopes the cover force changes with sliding: a stiffness.
@@ -733,13 +743,24 @@ pub(super) fn body_pass(
                         if ke > 0.0 {
                             out.stiff_t.add(ke, u);
                             r.stiff_t.add(ke, u);
+                            // Turning either plate slides the corner along u as well.
+                            out.rot_stiff += ke * corner.norm_squared();
+                            r.rot_stiff += ke * (corner - rel).norm_squared();
                         }
+                        // The force g along u changes with λ (by about P per unit of λ, which
+                        // either body moves along n_j by 1/cos θ and turns by its lever over
+                        // cos θ), and its torque as the corner swings with j's turn.
+                        let kl = wpsi * p.abs() / c;
+                        out.stiff_t.add_iso(kl);
+                        r.stiff_t.add_iso(kl);
+                        out.rot_stiff += kl * li * cross(corner, u).abs() + g.abs() * corner.norm();
+                        r.rot_stiff += kl * lj * cross(corner - rel, u).abs()
+                            + g.abs() * (corner - rel).norm();
                     }
                     if lam >= law[rank].h_cut {
                         continue;
                     }
                     let fm = 0.5 * p * dsw;
-                    let at = lever + d * lam;
                     let f = if cons {
                         // The taper turns both plates (equal and opposite torques).
                         let tq = 0.5 * dsw * law[rank].w_raw * hit.on.taper_d;
@@ -748,7 +769,6 @@ pub(super) fn body_pass(
                         // The gradient of ½W(λ)Δs: λ is the ray's distance to j's face line,
                         // so the force is normal to that face, P Δs / cos between the
                         // normals, at the hit point.
-                        let nj = segs[ju].normal();
                         let f = -nj * (fm / d.dot(&nj));
                         out.torque += cross(at, f);
                         f
@@ -773,16 +793,41 @@ pub(super) fn body_pass(
                     // A fading hit's force changes with λ through its fade as well.
                     let kk =
                         kk + 0.5 * dsw / law[rank].fade.max(f64::MIN_POSITIVE) * law[rank].fade_k;
-                    out.stiff += kk;
-                    out.stiff_t.add(kk, d);
-                    out.stiff_t.add_iso(kc + kg);
-                    out.rot_stiff += (kk + kg) * lever.norm_squared();
+                    if cons {
+                        // The conservative rule's stiffness is the Hessian of ½W(λ)Δs, whose
+                        // leading part is kk ∇λ ∇λᵀ: λ moves with either body along n_j by
+                        // 1/cos θ, and with either body's turn by its lever to the hit point
+                        // crossed with n_j, over cos θ. So it is kk/cos²θ along n_j, not kk
+                        // along the ray: for rays meeting a face at 70° from its normal, 8.5
+                        // times kk where kk(1 + |tan θ|) gave 3.7. Plates crossing at such
+                        // angles were too light for the unit step of density scaling and
+                        // rattled without settling (README). Turning bends λ as well
+                        // (∂²λ/∂θ² = D/cos θ − 2 tan θ ∂λ/∂θ, D the distance along n_j from the
+                        // turning body's centre to j's face: n_j·at for i, half j's thickness
+                        // for j), which the force P·½Δs weighs.
+                        let kn = kk / (c * c);
+                        let tan2 = 2.0 * hit.on.lam1.abs();
+                        let pw = 0.5 * p.abs() * dsw / c;
+                        out.stiff += kn;
+                        out.stiff_t.add(kn, nj);
+                        out.stiff_t.add_iso(kc);
+                        out.rot_stiff += kn * li * li + pw * (nj.dot(&at).abs() + tan2 * li);
+                        r.stiff += kn;
+                        r.stiff_t.add(kn, nj);
+                        r.rot_stiff += kn * lj * lj + pw * (0.5 * segs[ju].thick + tan2 * lj);
+                        r.stiff_t.add_iso(kc);
+                    } else {
+                        out.stiff += kk;
+                        out.stiff_t.add(kk, d);
+                        out.stiff_t.add_iso(kc + kg);
+                        out.rot_stiff += (kk + kg) * lever.norm_squared();
+                        r.stiff += kk;
+                        r.stiff_t.add(kk, d);
+                        r.stiff_t.add_iso(kc + kg);
+                    }
                     out.scale += fm.abs();
                     r.f -= f;
                     r.torque += cross(at - rel, -f);
-                    r.stiff += kk;
-                    r.stiff_t.add(kk, d);
-                    r.stiff_t.add_iso(kc + kg);
                     r.scale += fm.abs();
                     out.hits += 1;
                     if j != last_partner {
