@@ -716,12 +716,17 @@ pub(super) fn body_pass(
                         inbox[nbrs[e].mirror as usize].store(slot[e], Relaxed);
                     }
                     let r = &mut out.reactions[slot[e] as usize];
-                    // Where the hit lies, j's normal, the cosine between it and the ray, and
-                    // the levers of i's and j's turns on λ (conservative rule).
+                    // Where the hit lies; under the conservative rule also j's normal, the
+                    // cosine between it and the ray, and the levers of i's and j's turns on λ
+                    // (the ray rule reads none of them).
                     let at = lever + d * lam;
-                    let nj = segs[ju].normal();
-                    let c = d.dot(&nj).abs();
-                    let (li, lj) = (cross(at, nj).abs(), cross(at - rel, nj).abs());
+                    let (nj, c, li, lj) = if cons {
+                        let nj = segs[ju].normal();
+                        let (li, lj) = (cross(at, nj).abs(), cross(at - rel, nj).abs());
+                        (nj, d.dot(&nj).abs(), li, lj)
+                    } else {
+                        (V2::zeros(), 1.0, 0.0, 0.0)
+                    };
                     // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
                     // the end moves the cover (by ±1/Δs) and the centre of the covered part
                     // (by ½), and so the energy.
