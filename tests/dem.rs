@@ -61,6 +61,22 @@ fn three_faces() -> Bodies {
     b
 }
 
+/// Two parallel plates standing at 123° on the bottom platen, as struts of a loose first
+/// stage do: plate 0's lower end 0.45 nm above the platen, plate 1 beside it, 25 nm away
+/// across their faces and shifted by `dx` along x. Rays from plate 1's strips pass where plate
+/// 0's face meets the platen, so which of the two they meet first swaps along plate 1.
+fn struts_on_platen(dx: f64) -> Bodies {
+    let (two, ..) = two_plates(0.0, V2::zeros());
+    let t = two.thick[0];
+    let angle = 2.147f64;
+    let a = 100e-9;
+    let c0 = V2::new(2e-6, a * angle.sin() + 0.45e-9);
+    let mut b = Bodies::default();
+    b.push(c0, angle, a, t, M, 0, 80);
+    b.push(c0 + V2::new(30e-9 + dx, 0.0), angle, a, t, M, 1, 80);
+    b
+}
+
 /// The conservative rule's forces are continuous where a face end passes another face's end
 /// (a free end, and the joint of a flexible plate) and where a plate stands steeply on
 /// another's face: halving the step of a slide halves the largest change of force a step,
@@ -69,7 +85,10 @@ fn three_faces() -> Bodies {
 /// standing plate's end crossed the floor λ = −t/2 inside the other plate. Where a strip sees
 /// three faces (one in front, a bent plate's two joined segments behind), keeping only the
 /// nearest two, or ranking the segments apart, made the force jump where their distances
-/// cross.
+/// cross. Where a strip's ray passes the corner between a plate standing on the platen and
+/// the platen, the nearest face swaps from one to the other, and with it the strip's energy
+/// (the platen's image is twice as far): unblended, the force jumped there by about one
+/// strip's P·Δs, which kept loose first stages of montmorillonite rattling (README).
 #[test]
 fn conservative_forces_are_continuous_where_face_ends_pass() {
     let (free, ..) = two_plates(0.0, V2::new(200e-9, 6e-9));
@@ -98,7 +117,9 @@ fn conservative_forces_are_continuous_where_face_ends_pass() {
         ),
     );
     let three = three_faces();
+    let struts = struts_on_platen(0.0);
     let cases = [
+        ("beside a strut on the platen", &struts, 1, 1, 4e-9),
         ("free end", &free, 1, 0, 8e-9),
         ("joint", &joint, 2, 0, 8e-9),
         ("three faces", &three, 0, 0, 4e-9),
@@ -516,6 +537,12 @@ fn conservative_strip_forces_are_the_energy_gradient() {
         let mut b = three_faces();
         b.pos[0].x += dx;
         cases.push((format!("three faces {dx}"), b));
+    }
+    // Beside a strut on the platen, where the nearest face swaps between the strut and the
+    // platen: over one strip's period of shifts, so some strips lie where the orders blend.
+    for k in 0..40 {
+        let dx = k as f64 * 0.1e-9;
+        cases.push((format!("beside a strut {dx}"), struts_on_platen(dx)));
     }
     let (_, cell, tables, mut ff) = two_plates(0.0, V2::zeros());
     ff.conservative = true;

@@ -303,6 +303,50 @@ fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, 
 /// where their distances cross (a jump in the energy of ½Δs·W·|c₁ − c₂|).
 const SLOTS: usize = 3;
 
+/// Width in λ, m, over which the conservative rule blends the two orders of a strip's two
+/// nearest faces of different plates (or a face and a wall) where their distances cross.
+const BLEND_WIDTH: f64 = 0.25e-9;
+
+/// The screening group of a hit: the plate of a body, each wall its own.
+fn hit_group(h: &Hit, bodies: &Bodies) -> Option<u32> {
+    match h.on.target {
+        Target::Body(j, _, _) => Some(bodies.plate[j as usize]),
+        Target::Wall(w) => Some(u32::MAX - w as u32),
+        Target::None => None,
+    }
+}
+
+/// The nearest hit of another group than the nearest one, when it lies within
+/// [`BLEND_WIDTH`] of it: its rank, and Δλ/width.
+fn blend_pair(hits: &[Hit; SLOTS], ranks: usize, bodies: &Bodies) -> Option<(usize, f64)> {
+    let g0 = hit_group(&hits[0], bodies)?;
+    let rb = (1..ranks).find(|&r| matches!(hit_group(&hits[r], bodies), Some(g) if g != g0))?;
+    let dl = hits[rb].lam - hits[0].lam;
+    (dl < BLEND_WIDTH).then_some((rb, dl / BLEND_WIDTH))
+}
+
+/// The hits with the group of rank `rb` moved to the front, the rest in their order.
+fn swap_front(hits: &[Hit; SLOTS], ranks: usize, rb: usize, bodies: &Bodies) -> [Hit; SLOTS] {
+    let gb = hit_group(&hits[rb], bodies);
+    let mut out = [NO_HIT; SLOTS];
+    let front = (0..ranks).filter(|&r| hit_group(&hits[r], bodies) == gb);
+    let back = (0..ranks).filter(|&r| hit_group(&hits[r], bodies) != gb);
+    for (o, r) in out.iter_mut().zip(front.chain(back)) {
+        *o = hits[r];
+    }
+    out
+}
+
+/// |cos| between a ray along `d` and the normal of the face it hits (at least 0.1).
+fn hit_cos(h: &Hit, d: V2, segs: &[Segment]) -> f64 {
+    let n = match h.on.target {
+        Target::Body(j, _, _) => segs[j as usize].normal(),
+        Target::Wall(w) => wall_normal(w),
+        Target::None => return 1.0,
+    };
+    d.dot(&n).abs().max(0.1)
+}
+
 /// Keep the [`SLOTS`] nearest hits of a strip, nearest first (ties in the order offered).
 #[inline]
 fn offer(slots: &mut [Offer], h: Offer) {
@@ -574,298 +618,399 @@ pub(super) fn body_pass(
         // (a bent face), at the nearest of them; screened, they share R in proportion to their
         // covers, so the energy does not depend on which of them is nearer. Otherwise a kink
         // where their distances cross makes the force jump by ½PΔs·(c_B + c_C − R)·|n_B − n_C|.
-        let tol = 1e-9;
-        let group = |r: usize| match hits[r].on.target {
-            Target::Body(j, _, _) => bodies.plate[j as usize],
-            _ => u32::MAX - r as u32,
+        // Two faces of different plates (or a face and a wall) whose distances along the ray
+        // come within BLEND_WIDTH of each other swap ranks there, and a swap moves the strip's
+        // energy by ½Δs·c·(W̃_A − W̃_B) unless their energies at that λ agree (they do not for a
+        // face against a wall, whose image is twice as far, nor for faces of different
+        // mineral pairs). The conservative rule blends the two orders over that width.
+        let blend = if cons {
+            blend_pair(&hits, ranks, bodies)
+        } else {
+            None
         };
-        let mut weights = [0.0; SLOTS];
-        let mut in_sat = [false; SLOTS];
-        // The screened face: its rest R, its members' total cover, whether it has several.
-        let mut sat: Option<(f64, f64, bool)> = None;
-        if cons {
-            let mut seen = [false; SLOTS];
-            let mut rest = cap;
-            for r in 0..ranks {
-                if seen[r] {
+        let blending = blend.is_some();
+        // One order of the hits, weighed by `mult` (forces, stiffnesses, energy), with `extra`
+        // pulls −∂E/∂λ (N/m) and their stiffness on chosen hits; returns the strip's energy
+        // in that order (J/m) and its force scale Σ ½|P|Δs·w (N/m), both unweighed by `mult`.
+        let mut run = |hits: &[Hit; SLOTS],
+                       mult: f64,
+                       count: bool,
+                       extra: [(f64, f64); SLOTS]|
+         -> (f64, f64) {
+            let mut e_strip = 0.0;
+            let mut f_strip = 0.0;
+            let tol = 1e-9;
+            let group = |r: usize| match hits[r].on.target {
+                Target::Body(j, _, _) => bodies.plate[j as usize],
+                _ => u32::MAX - r as u32,
+            };
+            let mut weights = [0.0; SLOTS];
+            let mut in_sat = [false; SLOTS];
+            // The screened face: its rest R, its members' total cover, whether it has several.
+            let mut sat: Option<(f64, f64, bool)> = None;
+            if cons {
+                let mut seen = [false; SLOTS];
+                let mut rest = cap;
+                for r in 0..ranks {
+                    if seen[r] {
+                        continue;
+                    }
+                    let g = group(r);
+                    let mut members = [false; SLOTS];
+                    let (mut cg, mut count) = (0.0, 0);
+                    for m in r..ranks {
+                        if !seen[m] && group(m) == g {
+                            members[m] = true;
+                            seen[m] = true;
+                            cg += hits[m].cover;
+                            count += 1;
+                        }
+                    }
+                    if cg > rest + tol {
+                        for m in (r..ranks).filter(|&m| members[m]) {
+                            weights[m] = if count == 1 {
+                                rest
+                            } else {
+                                hits[m].cover * (rest / cg)
+                            };
+                            in_sat[m] = true;
+                        }
+                        sat = Some((rest, cg, count > 1));
+                        break;
+                    }
+                    for m in (r..ranks).filter(|&m| members[m]) {
+                        weights[m] = hits[m].cover;
+                    }
+                    rest -= cg;
+                }
+            } else {
+                // The ray rule: the nearest hit takes its cover, the next at most the rest.
+                weights[0] = hits[0].cover;
+                let rest = cap - hits[0].cover;
+                if hits[1].cover > rest {
+                    weights[1] = rest;
+                    in_sat[1] = true;
+                    sat = Some((rest, hits[1].cover, false));
+                } else {
+                    weights[1] = hits[1].cover;
+                }
+            }
+            let sat_multi = matches!(sat, Some((_, _, true)));
+            // An end of a facing interval where it moves this strip's energy: where j's face ends
+            // (not where i's own rays do), inside the strip under the ray rule, where ψφ > 0 under
+            // the conservative one.
+            let inside = |end: f64| {
+                if cons {
+                    end.is_finite() && fringe.at(end) * h_s.at(end) > 0.0
+                } else {
+                    end > x0 && end < x0 + ds && fringe.at(end) > 0.0
+                }
+            };
+            let edges_in = |h: &Hit| inside(h.on.xlo) || inside(h.on.xhi);
+            // The screened face's W̃ is needed where the covers move its share R or its members'
+            // parts of it: an edge, or a fade (λ < 0) that changes a cover.
+            let sat_w = cons
+                && sat.is_some()
+                && (sat_multi
+                    || (0..ranks).any(|r| {
+                        !in_sat[r] && weights[r] > 0.0 && (hits[r].lam < 0.0 || edges_in(&hits[r]))
+                    }));
+            let mut law = [StripLaw::default(); SLOTS];
+            for (r, hit) in hits.iter().enumerate().take(ranks) {
+                let moves = in_sat[r] && sat_w;
+                if weights[r] > 0.0 || moves {
+                    let need_w = energy
+                        || blending
+                        || moves
+                        || (cons && (edges_in(hit) || hit.on.taper_d != 0.0));
+                    // A lone screened face's share does not depend on its cover, so not on its fade.
+                    let fades = cons && (sat_multi || !in_sat[r]);
+                    law[r] = strip_law(hit, d, i, (bodies, tables, fades), need_w);
+                }
+            }
+            // W̄, the screened face's energy per unit of its cover, and each hit's gain ∂E/∂c_r
+            // (per ½Δs): W̃_r − W̄ in front of it, (R/c)(W̃_r − W̄) for a member of it.
+            let w_bar = match sat {
+                _ if !cons => 0.0,
+                None => 0.0,
+                Some((_, _, false)) => (0..ranks).find(|&r| in_sat[r]).map_or(0.0, |r| law[r].w),
+                Some((_, cg, true)) => {
+                    (0..ranks)
+                        .filter(|&r| in_sat[r])
+                        .map(|r| hits[r].cover * law[r].w)
+                        .sum::<f64>()
+                        / cg
+                }
+            };
+            let mut gain = [0.0; SLOTS];
+            if cons {
+                for r in 0..ranks {
+                    gain[r] = match (in_sat[r], sat) {
+                        (false, _) => law[r].w - w_bar,
+                        (true, Some((rest, cg, true))) => rest / cg * (law[r].w - w_bar),
+                        (true, _) => 0.0,
+                    };
+                }
+            }
+            // A fading hit's cover c_r = q_r·χ_r moves the energy by its gain: −(q_r′/q_r)·c_r·gain
+            // per unit λ, which on its weight w_r is (q_r′/q_r)·W̄ beside the −(q_r′/q_r)·W̃_r that
+            // the law already holds.
+            if cons && sat.is_some() {
+                for l in &mut law[..ranks] {
+                    l.p += l.fade_rate * w_bar;
+                }
+            }
+            for (rank, hit) in hits.iter().enumerate().take(ranks) {
+                if hit.on.target == Target::None {
                     continue;
                 }
-                let g = group(r);
-                let mut members = [false; SLOTS];
-                let (mut cg, mut count) = (0.0, 0);
-                for m in r..ranks {
-                    if !seen[m] && group(m) == g {
-                        members[m] = true;
-                        seen[m] = true;
-                        cg += hits[m].cover;
-                        count += 1;
-                    }
+                if weights[rank] > 0.0 {
+                    e_strip += 0.5 * law[rank].w * ds * weights[rank];
+                    f_strip += 0.5 * law[rank].p.abs() * ds * weights[rank];
                 }
-                if cg > rest + tol {
-                    for m in (r..ranks).filter(|&m| members[m]) {
-                        weights[m] = if count == 1 {
-                            rest
+                let weight = weights[rank] * mult;
+                let (y_extra, k_extra) = extra[rank];
+                if weight <= 0.0 && y_extra == 0.0 {
+                    continue;
+                }
+                let StripLaw { p, dp, w, .. } = law[rank];
+                let lam = hit.lam;
+                let lever = face + u * hit.xi;
+                let dsw = ds * weight;
+                if energy {
+                    out.potential += 0.5 * w * dsw;
+                }
+                match hit.on.target {
+                    Target::None => {}
+                    Target::Body(j, img, e) => {
+                        let ju = j as usize;
+                        let rel = cell.image(segs[ju].center, img) - si.center;
+                        let e = e as usize;
+                        if slot[e] == NO_REACTION {
+                            slot[e] = out.reactions.len() as u32;
+                            out.reactions.push(Reaction::default());
+                            inbox[nbrs[e].mirror as usize].store(slot[e], Relaxed);
+                        }
+                        let r = &mut out.reactions[slot[e] as usize];
+                        // Where the hit lies; under the conservative rule also j's normal, the
+                        // cosine between it and the ray, and the levers of i's and j's turns on λ
+                        // (the ray rule reads none of them).
+                        let at = lever + d * lam;
+                        let (nj, c, li, lj) = if cons {
+                            let nj = segs[ju].normal();
+                            let (li, lj) = (cross(at, nj).abs(), cross(at - rel, nj).abs());
+                            (nj, d.dot(&nj).abs(), li, lj)
                         } else {
-                            hits[m].cover * (rest / cg)
+                            (V2::zeros(), 1.0, 0.0, 0.0)
                         };
-                        in_sat[m] = true;
-                    }
-                    sat = Some((rest, cg, count > 1));
-                    break;
-                }
-                for m in (r..ranks).filter(|&m| members[m]) {
-                    weights[m] = hits[m].cover;
-                }
-                rest -= cg;
-            }
-        } else {
-            // The ray rule: the nearest hit takes its cover, the next at most the rest.
-            weights[0] = hits[0].cover;
-            let rest = cap - hits[0].cover;
-            if hits[1].cover > rest {
-                weights[1] = rest;
-                in_sat[1] = true;
-                sat = Some((rest, hits[1].cover, false));
-            } else {
-                weights[1] = hits[1].cover;
-            }
-        }
-        let sat_multi = matches!(sat, Some((_, _, true)));
-        // An end of a facing interval where it moves this strip's energy: where j's face ends
-        // (not where i's own rays do), inside the strip under the ray rule, where ψφ > 0 under
-        // the conservative one.
-        let inside = |end: f64| {
-            if cons {
-                end.is_finite() && fringe.at(end) * h_s.at(end) > 0.0
-            } else {
-                end > x0 && end < x0 + ds && fringe.at(end) > 0.0
-            }
-        };
-        let edges_in = |h: &Hit| inside(h.on.xlo) || inside(h.on.xhi);
-        // The screened face's W̃ is needed where the covers move its share R or its members'
-        // parts of it: an edge, or a fade (λ < 0) that changes a cover.
-        let sat_w = cons
-            && sat.is_some()
-            && (sat_multi
-                || (0..ranks).any(|r| {
-                    !in_sat[r] && weights[r] > 0.0 && (hits[r].lam < 0.0 || edges_in(&hits[r]))
-                }));
-        let mut law = [StripLaw::default(); SLOTS];
-        for (r, hit) in hits.iter().enumerate().take(ranks) {
-            let moves = in_sat[r] && sat_w;
-            if weights[r] > 0.0 || moves {
-                let need_w = energy || moves || (cons && (edges_in(hit) || hit.on.taper_d != 0.0));
-                // A lone screened face's share does not depend on its cover, so not on its fade.
-                let fades = cons && (sat_multi || !in_sat[r]);
-                law[r] = strip_law(hit, d, i, (bodies, tables, fades), need_w);
-            }
-        }
-        // W̄, the screened face's energy per unit of its cover, and each hit's gain ∂E/∂c_r
-        // (per ½Δs): W̃_r − W̄ in front of it, (R/c)(W̃_r − W̄) for a member of it.
-        let w_bar = match sat {
-            _ if !cons => 0.0,
-            None => 0.0,
-            Some((_, _, false)) => (0..ranks).find(|&r| in_sat[r]).map_or(0.0, |r| law[r].w),
-            Some((_, cg, true)) => {
-                (0..ranks)
-                    .filter(|&r| in_sat[r])
-                    .map(|r| hits[r].cover * law[r].w)
-                    .sum::<f64>()
-                    / cg
-            }
-        };
-        let mut gain = [0.0; SLOTS];
-        if cons {
-            for r in 0..ranks {
-                gain[r] = match (in_sat[r], sat) {
-                    (false, _) => law[r].w - w_bar,
-                    (true, Some((rest, cg, true))) => rest / cg * (law[r].w - w_bar),
-                    (true, _) => 0.0,
-                };
-            }
-        }
-        // A fading hit's cover c_r = q_r·χ_r moves the energy by its gain: −(q_r′/q_r)·c_r·gain
-        // per unit λ, which on its weight w_r is (q_r′/q_r)·W̄ beside the −(q_r′/q_r)·W̃_r that
-        // the law already holds.
-        if cons && sat.is_some() {
-            for l in &mut law[..ranks] {
-                l.p += l.fade_rate * w_bar;
-            }
-        }
-        for (rank, hit) in hits.iter().enumerate().take(ranks) {
-            let weight = weights[rank];
-            if weight <= 0.0 || hit.on.target == Target::None {
-                continue;
-            }
-            let StripLaw { p, dp, w, .. } = law[rank];
-            let lam = hit.lam;
-            let lever = face + u * hit.xi;
-            let dsw = ds * weight;
-            if energy {
-                out.potential += 0.5 * w * dsw;
-            }
-            match hit.on.target {
-                Target::None => {}
-                Target::Body(j, img, e) => {
-                    let ju = j as usize;
-                    let rel = cell.image(segs[ju].center, img) - si.center;
-                    let e = e as usize;
-                    if slot[e] == NO_REACTION {
-                        slot[e] = out.reactions.len() as u32;
-                        out.reactions.push(Reaction::default());
-                        inbox[nbrs[e].mirror as usize].store(slot[e], Relaxed);
-                    }
-                    let r = &mut out.reactions[slot[e] as usize];
-                    // Where the hit lies; under the conservative rule also j's normal, the
-                    // cosine between it and the ray, and the levers of i's and j's turns on λ
-                    // (the ray rule reads none of them).
-                    let at = lever + d * lam;
-                    let (nj, c, li, lj) = if cons {
-                        let nj = segs[ju].normal();
-                        let (li, lj) = (cross(at, nj).abs(), cross(at - rel, nj).abs());
-                        (nj, d.dot(&nj).abs(), li, lj)
-                    } else {
-                        (V2::zeros(), 1.0, 0.0, 0.0)
-                    };
-                    // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
-                    // the end moves the cover (by ±1/Δs) and the centre of the covered part
-                    // (by ½), and so the energy.
-                    for (end, sign) in [(hit.on.xlo, -1.0), (hit.on.xhi, 1.0)] {
-                        // The cover that the end moves is the faded one.
-                        let dw = gain[rank] * law[rank].fade;
-                        if !cons || dw == 0.0 || !inside(end) {
+                        // The blend's pull on λ (see `blend_pair`), at the hit point.
+                        if y_extra != 0.0 {
+                            let fx = -nj * (y_extra / d.dot(&nj));
+                            out.f += fx;
+                            out.torque += cross(at, fx);
+                            r.f -= fx;
+                            r.torque += cross(at - rel, -fx);
+                            out.stiff += k_extra;
+                            out.stiff_t.add_iso(k_extra);
+                            out.rot_stiff += k_extra * at.norm_squared();
+                            r.stiff += k_extra;
+                            r.stiff_t.add_iso(k_extra);
+                            r.rot_stiff += k_extra * (at - rel).norm_squared();
+                        }
+                        if weight <= 0.0 {
                             continue;
                         }
-                        // The hit stays at the strip's centre, so only the weight ψφ moves.
-                        let wpsi = 0.5 * law[rank].fade * fringe.at(end) * h_s.at(end);
-                        let g = wpsi * gain[rank] * sign;
-                        let corner = face + u * end + d * (lam + hit.on.lam1 * (end - hit.xi));
-                        edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
-                        // Where ψφ slopes the cover force changes with sliding: a stiffness.
-                        let ke = 0.5
-                            * dw.abs()
-                            * (fringe.slope(end) * h_s.at(end) + fringe.at(end) * h_s.slope(end));
-                        if ke > 0.0 {
-                            out.stiff_t.add(ke, u);
-                            r.stiff_t.add(ke, u);
-                            // Turning either plate slides the corner along u as well.
-                            out.rot_stiff += ke * corner.norm_squared();
-                            r.rot_stiff += ke * (corner - rel).norm_squared();
+                        // ∂E/∂ξ at each end of the facing interval that lies inside this strip:
+                        // the end moves the cover (by ±1/Δs) and the centre of the covered part
+                        // (by ½), and so the energy.
+                        for (end, sign) in [(hit.on.xlo, -1.0), (hit.on.xhi, 1.0)] {
+                            // The cover that the end moves is the faded one.
+                            let dw = gain[rank] * law[rank].fade;
+                            if !cons || dw == 0.0 || !inside(end) {
+                                continue;
+                            }
+                            // The hit stays at the strip's centre, so only the weight ψφ moves.
+                            let wpsi = 0.5 * law[rank].fade * fringe.at(end) * h_s.at(end);
+                            let g = wpsi * gain[rank] * sign * mult;
+                            let corner = face + u * end + d * (lam + hit.on.lam1 * (end - hit.xi));
+                            edge_force(g, u, corner, rel, &mut out.f, &mut out.torque, r);
+                            // Where ψφ slopes the cover force changes with sliding: a stiffness.
+                            let ke = 0.5
+                                * mult
+                                * dw.abs()
+                                * (fringe.slope(end) * h_s.at(end)
+                                    + fringe.at(end) * h_s.slope(end));
+                            if ke > 0.0 {
+                                out.stiff_t.add(ke, u);
+                                r.stiff_t.add(ke, u);
+                                // Turning either plate slides the corner along u as well.
+                                out.rot_stiff += ke * corner.norm_squared();
+                                r.rot_stiff += ke * (corner - rel).norm_squared();
+                            }
+                            // The force g along u changes with λ (by about P per unit of λ, which
+                            // either body moves along n_j by 1/cos θ and turns by its lever over
+                            // cos θ), and its torque as the corner swings with j's turn.
+                            let kl = mult * wpsi * p.abs() / c;
+                            out.stiff_t.add_iso(kl);
+                            r.stiff_t.add_iso(kl);
+                            out.rot_stiff +=
+                                kl * li * cross(corner, u).abs() + g.abs() * corner.norm();
+                            r.rot_stiff += kl * lj * cross(corner - rel, u).abs()
+                                + g.abs() * (corner - rel).norm();
                         }
-                        // The force g along u changes with λ (by about P per unit of λ, which
-                        // either body moves along n_j by 1/cos θ and turns by its lever over
-                        // cos θ), and its torque as the corner swings with j's turn.
-                        let kl = wpsi * p.abs() / c;
-                        out.stiff_t.add_iso(kl);
-                        r.stiff_t.add_iso(kl);
-                        out.rot_stiff += kl * li * cross(corner, u).abs() + g.abs() * corner.norm();
-                        r.rot_stiff += kl * lj * cross(corner - rel, u).abs()
-                            + g.abs() * (corner - rel).norm();
+                        if lam >= law[rank].h_cut {
+                            continue;
+                        }
+                        let fm = 0.5 * p * dsw;
+                        let f = if cons {
+                            // The taper turns both plates (equal and opposite torques).
+                            let tq = 0.5 * dsw * law[rank].w_raw * hit.on.taper_d;
+                            out.torque += tq;
+                            r.torque -= tq;
+                            // The gradient of ½W(λ)Δs: λ is the ray's distance to j's face line,
+                            // so the force is normal to that face, P Δs / cos between the
+                            // normals, at the hit point.
+                            let f = -nj * (fm / d.dot(&nj));
+                            out.torque += cross(at, f);
+                            f
+                        } else {
+                            // physics.md §5: P Δs along the ray.
+                            let f = -d * fm;
+                            out.torque += cross(lever, f);
+                            f
+                        };
+                        out.f += f;
+                        let kk = 0.5 * dp.abs() * dsw;
+                        // A strip that covers only part of its length changes its force as the
+                        // cover changes, by P per unit length of sliding: a stiffness too.
+                        let kc = if weights[rank] < cap {
+                            0.5 * mult * p.abs()
+                        } else {
+                            0.0
+                        };
+                        // The ray's length λ to j's face changes with i's position along n_j/cos θ
+                        // (θ between the ray and j's normal), so the strip's stiffness is the
+                        // rank-one d ⊗ n_j·kk/cos θ, whose norm kk/cos θ ≤ kk(1 + |tan θ|) exceeds
+                        // kk once plates meet at an angle; |tan θ| = |dλ/dξ|. Weighed at kk
+                        // alone, a plate meeting another at an angle was too light for the unit
+                        // step of density scaling (tests/dem.rs).
+                        let kg = kk * hit.on.lam1.abs();
+                        // A fading hit's force changes with λ through its fade as well.
+                        let kk = kk
+                            + 0.5 * dsw / law[rank].fade.max(f64::MIN_POSITIVE) * law[rank].fade_k;
+                        if cons {
+                            // The conservative rule's stiffness is the Hessian of ½W(λ)Δs, whose
+                            // leading part is kk ∇λ ∇λᵀ: λ moves with either body along n_j by
+                            // 1/cos θ, and with either body's turn by its lever to the hit point
+                            // crossed with n_j, over cos θ. So it is kk/cos²θ along n_j, not kk
+                            // along the ray: for rays meeting a face at 70° from its normal, 8.5
+                            // times kk where kk(1 + |tan θ|) gave 3.7. Plates crossing at such
+                            // angles were too light for the unit step of density scaling and
+                            // rattled without settling (README). Turning bends λ as well
+                            // (∂²λ/∂θ² = D/cos θ − 2 tan θ ∂λ/∂θ, D the distance along n_j from the
+                            // turning body's centre to j's face: n_j·at for i, half j's thickness
+                            // for j), which the force P·½Δs weighs.
+                            let kn = kk / (c * c);
+                            let tan2 = 2.0 * hit.on.lam1.abs();
+                            let pw = 0.5 * p.abs() * dsw / c;
+                            out.stiff += kn;
+                            out.stiff_t.add(kn, nj);
+                            out.stiff_t.add_iso(kc);
+                            out.rot_stiff += kn * li * li + pw * (nj.dot(&at).abs() + tan2 * li);
+                            r.stiff += kn;
+                            r.stiff_t.add(kn, nj);
+                            r.rot_stiff += kn * lj * lj + pw * (0.5 * segs[ju].thick + tan2 * lj);
+                            r.stiff_t.add_iso(kc);
+                        } else {
+                            out.stiff += kk;
+                            out.stiff_t.add(kk, d);
+                            out.stiff_t.add_iso(kc + kg);
+                            out.rot_stiff += (kk + kg) * lever.norm_squared();
+                            r.stiff += kk;
+                            r.stiff_t.add(kk, d);
+                            r.stiff_t.add_iso(kc + kg);
+                        }
+                        out.scale += fm.abs();
+                        r.f -= f;
+                        r.torque += cross(at - rel, -f);
+                        r.scale += fm.abs();
+                        if count {
+                            out.hits += 1;
+                            if j != last_partner {
+                                out.partners += 1;
+                                last_partner = j;
+                            }
+                        }
                     }
-                    if lam >= law[rank].h_cut {
-                        continue;
-                    }
-                    let fm = 0.5 * p * dsw;
-                    let f = if cons {
-                        // The taper turns both plates (equal and opposite torques).
-                        let tq = 0.5 * dsw * law[rank].w_raw * hit.on.taper_d;
-                        out.torque += tq;
-                        r.torque -= tq;
-                        // The gradient of ½W(λ)Δs: λ is the ray's distance to j's face line,
-                        // so the force is normal to that face, P Δs / cos between the
-                        // normals, at the hit point.
-                        let f = -nj * (fm / d.dot(&nj));
-                        out.torque += cross(at, f);
-                        f
-                    } else {
-                        // physics.md §5: P Δs along the ray.
-                        let f = -d * fm;
+                    Target::Wall(wall) => {
+                        let wn = wall_normal(wall);
+                        let c = d.dot(&wn);
+                        if y_extra != 0.0 {
+                            let at = lever + d * lam;
+                            let fx = -wn * (y_extra / c);
+                            out.f += fx;
+                            out.torque += cross(at, fx);
+                            out.stiff += k_extra;
+                            out.stiff_t.add_iso(k_extra);
+                            out.rot_stiff += k_extra * at.norm_squared();
+                            if wall == 1 {
+                                out.top_f -= fx.y;
+                                out.top_stiff += k_extra;
+                            }
+                        }
+                        let h = 2.0 * lam;
+                        if weight <= 0.0 || h >= law[rank].h_cut {
+                            continue;
+                        }
+                        // The image's energy ½cos²·W(h)·Δs (h = 2λ = 2g/cos, g the strip's
+                        // distance from the wall): its gradient in g is P Δs cos along the wall
+                        // normal; turning the plate changes cos as well, a torque of its own.
+                        let f = -wn * (p * dsw * c);
+                        out.f += f;
                         out.torque += cross(lever, f);
-                        f
-                    };
-                    out.f += f;
-                    let kk = 0.5 * dp.abs() * dsw;
-                    // A strip that covers only part of its length changes its force as the
-                    // cover changes, by P per unit length of sliding: a stiffness too.
-                    let kc = if weight < cap { 0.5 * p.abs() } else { 0.0 };
-                    // The ray's length λ to j's face changes with i's position along n_j/cos θ
-                    // (θ between the ray and j's normal), so the strip's stiffness is the
-                    // rank-one d ⊗ n_j·kk/cos θ, whose norm kk/cos θ ≤ kk(1 + |tan θ|) exceeds
-                    // kk once plates meet at an angle; |tan θ| = |dλ/dξ|. Weighed at kk
-                    // alone, a plate meeting another at an angle was too light for the unit
-                    // step of density scaling (tests/dem.rs).
-                    let kg = kk * hit.on.lam1.abs();
-                    // A fading hit's force changes with λ through its fade as well.
-                    let kk =
-                        kk + 0.5 * dsw / law[rank].fade.max(f64::MIN_POSITIVE) * law[rank].fade_k;
-                    if cons {
-                        // The conservative rule's stiffness is the Hessian of ½W(λ)Δs, whose
-                        // leading part is kk ∇λ ∇λᵀ: λ moves with either body along n_j by
-                        // 1/cos θ, and with either body's turn by its lever to the hit point
-                        // crossed with n_j, over cos θ. So it is kk/cos²θ along n_j, not kk
-                        // along the ray: for rays meeting a face at 70° from its normal, 8.5
-                        // times kk where kk(1 + |tan θ|) gave 3.7. Plates crossing at such
-                        // angles were too light for the unit step of density scaling and
-                        // rattled without settling (README). Turning bends λ as well
-                        // (∂²λ/∂θ² = D/cos θ − 2 tan θ ∂λ/∂θ, D the distance along n_j from the
-                        // turning body's centre to j's face: n_j·at for i, half j's thickness
-                        // for j), which the force P·½Δs weighs.
-                        let kn = kk / (c * c);
-                        let tan2 = 2.0 * hit.on.lam1.abs();
-                        let pw = 0.5 * p.abs() * dsw / c;
-                        out.stiff += kn;
-                        out.stiff_t.add(kn, nj);
-                        out.stiff_t.add_iso(kc);
-                        out.rot_stiff += kn * li * li + pw * (nj.dot(&at).abs() + tan2 * li);
-                        r.stiff += kn;
-                        r.stiff_t.add(kn, nj);
-                        r.rot_stiff += kn * lj * lj + pw * (0.5 * segs[ju].thick + tan2 * lj);
-                        r.stiff_t.add_iso(kc);
-                    } else {
+                        if cons {
+                            out.torque -= dsw * cross(d, wn) * c * (law[rank].w_raw + p * lam);
+                        }
+                        let kk = 2.0 * dp.abs() * dsw * c * c;
                         out.stiff += kk;
-                        out.stiff_t.add(kk, d);
-                        out.stiff_t.add_iso(kc + kg);
-                        out.rot_stiff += (kk + kg) * lever.norm_squared();
-                        r.stiff += kk;
-                        r.stiff_t.add(kk, d);
-                        r.stiff_t.add_iso(kc + kg);
-                    }
-                    out.scale += fm.abs();
-                    r.f -= f;
-                    r.torque += cross(at - rel, -f);
-                    r.scale += fm.abs();
-                    out.hits += 1;
-                    if j != last_partner {
-                        out.partners += 1;
-                        last_partner = j;
+                        out.stiff_t.add(kk, wn);
+                        out.rot_stiff += kk * lever.norm_squared();
+                        out.scale += f.norm();
+                        if wall == 1 {
+                            out.top_f -= f.y;
+                            out.top_stiff += kk;
+                        }
                     }
                 }
-                Target::Wall(wall) => {
-                    let h = 2.0 * lam;
-                    if h >= law[rank].h_cut {
-                        continue;
-                    }
-                    let wn = wall_normal(wall);
-                    let c = d.dot(&wn);
-                    // The image's energy ½cos²·W(h)·Δs (h = 2λ = 2g/cos, g the strip's
-                    // distance from the wall): its gradient in g is P Δs cos along the wall
-                    // normal; turning the plate changes cos as well, a torque of its own.
-                    let f = -wn * (p * dsw * c);
-                    out.f += f;
-                    out.torque += cross(lever, f);
-                    if cons {
-                        out.torque -= dsw * cross(d, wn) * c * (law[rank].w_raw + p * lam);
-                    }
-                    let kk = 2.0 * dp.abs() * dsw * c * c;
-                    out.stiff += kk;
-                    out.stiff_t.add(kk, wn);
-                    out.rot_stiff += kk * lever.norm_squared();
-                    out.scale += f.norm();
-                    if wall == 1 {
-                        out.top_f -= f.y;
-                        out.top_stiff += kk;
-                    }
-                }
+            }
+            (e_strip, f_strip)
+        };
+        let none = [(0.0, 0.0); SLOTS];
+        match blend {
+            None => {
+                run(&hits, 1.0, true, none);
+            }
+            Some((rb, t)) => {
+                let swapped = swap_front(&hits, ranks, rb, bodies);
+                let (e_ab, f_ab) = run(&hits, 0.0, false, none);
+                let (e_ba, f_ba) = run(&swapped, 0.0, false, none);
+                // E = s·E_AB + (1 − s)·E_BA with s = ½ + ½·smoothstep(Δ/w), Δ = λ_B − λ_A:
+                // s = ½ where the order flips and 1 at Δ = w, its slope 0 at both, so the
+                // energy and its gradient are continuous.
+                let s = 0.5 + 0.5 * t * t * (3.0 - 2.0 * t);
+                let ds_dl = 3.0 * t * (1.0 - t) / BLEND_WIDTH;
+                let de = e_ab - e_ba;
+                let g2 =
+                    (1.0 / hit_cos(&hits[0], d, segs) + 1.0 / hit_cos(&hits[rb], d, segs)).powi(2);
+                let kb = (de.abs() * 3.0 / (BLEND_WIDTH * BLEND_WIDTH)
+                    + 1.5 / BLEND_WIDTH * f_ab.max(f_ba))
+                    * g2;
+                let mut x_ab = none;
+                x_ab[0] = (de * ds_dl, kb);
+                let mut x_ba = none;
+                x_ba[0] = (-de * ds_dl, kb);
+                run(&hits, s, true, x_ab);
+                run(&swapped, 1.0 - s, false, x_ba);
             }
         }
     }
