@@ -680,6 +680,52 @@ fn random_kaolinite_fabrics_converge_at_every_stage() {
     }
 }
 
+/// Check 5 of issue #3 under the conservative strip rule, at 10 plates: random fabrics at
+/// montmorillonite fractions 0, 0.5 and 1, seeds 1–4, converge at every one of the 13 default
+/// stages; e falls on every loading stage and rises on every unloading stage; Cc rises with
+/// the fraction (mean over the seeds); and Cs ≤ Cc. Cs equals Cc where the plates end as a
+/// contact-free parallel stack, which is reversible like the theory's (pure montmorillonite
+/// seeds 2 and 3 do), so the check is ≤, not the strict inequality of the issue. Before the
+/// two nearest faces' orders were blended, pure montmorillonite seeds 2–4 each missed a
+/// stage (ratios 1.3e-2 and 2.1e-3 at 10 kPa, 4.8e-4 at the last unloading stage); under
+/// the ray rule seeds 1 and 4 miss 7 and 6 stages. At 30 plates neither rule converges every
+/// montmorillonite-bearing stage yet (README).
+#[test]
+fn ten_plate_random_fabrics_converge_at_every_stage_under_the_conservative_rule() {
+    use claydem::dem::spec::StripRule;
+    let mut mean_cc = vec![];
+    for fraction in [0.0, 0.5, 1.0] {
+        let mut sum = 0.0;
+        for seed in 1..=4 {
+            let mut spec = random_spec(fraction, 10, seed);
+            spec.solver.strip_rule = StripRule::Conservative;
+            let r = run(&spec);
+            let name = format!("fraction {fraction}, seed {seed}");
+            assert_eq!(r.curve.len(), 13);
+            for p in &r.curve {
+                assert!(p.converged, "{name}: {p:?}");
+                assert_equilibrium_overlap(&spec, p, &name);
+            }
+            for w in r.curve.windows(2) {
+                let (a, b) = (&w[0], &w[1]);
+                let rises = b.void_ratio > a.void_ratio;
+                assert_eq!(rises, b.stress_kpa < a.stress_kpa, "{name}: {a:?} -> {b:?}");
+            }
+            let (cc, cs) = (r.cc.expect("Cc"), r.cs.expect("Cs"));
+            assert!(
+                cs.value > 0.0 && cs.value <= cc.value * (1.0 + 1e-9),
+                "{name}: {cc:?} {cs:?}"
+            );
+            sum += cc.value;
+        }
+        mean_cc.push(sum / 4.0);
+    }
+    assert!(
+        mean_cc[0] < mean_cc[1] && mean_cc[1] < mean_cc[2],
+        "mean Cc at fractions 0, 0.5, 1: {mean_cc:?}"
+    );
+}
+
 fn small_random(seed: u64) -> JobSpec {
     let mut s = random_spec(0.5, 30, seed);
     s.loading.stages_kpa = vec![20.0, 100.0];
