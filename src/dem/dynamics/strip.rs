@@ -629,14 +629,43 @@ pub(super) fn body_pass(
             None
         };
         let blending = blend.is_some();
-        // One order of the hits, weighed by `mult` (forces, stiffnesses, energy), with `extra`
-        // pulls −∂E/∂λ (N/m) and their stiffness on chosen hits; returns the strip's energy
-        // in that order (J/m) and its force scale Σ ½|P|Δs·w (N/m), both unweighed by `mult`.
-        let mut run = |hits: &[Hit; SLOTS],
-                       mult: f64,
-                       count: bool,
-                       extra: [(f64, f64); SLOTS]|
-         -> (f64, f64) {
+        // The orders evaluated: without a blend the ranked hits at weight 1; with one, the
+        // ranked and the swapped hits at weight 0 for their energies E (J/m) and force scales
+        // Σ ½|P|Δs·w (N/m), then both at their weights `mult` (on forces, stiffnesses and
+        // energy), the front hit of each with the blend's pull −∂E/∂λ (N/m) and its
+        // stiffness. One loop, so the strip's body is compiled once, inline; its parameters
+        // are scalars, so the common pass costs no copies.
+        let swapped = blend.map(|(rb, _)| swap_front(&hits, ranks, rb, bodies));
+        let mut energies = [(0.0f64, 0.0f64); 2];
+        let (mut s, mut pull, mut k_pull) = (1.0, 0.0, 0.0);
+        for p in 0..if blending { 4 } else { 1 } {
+            if let (2, Some((rb, t))) = (p, blend) {
+                let ((e_ab, f_ab), (e_ba, f_ba)) = (energies[0], energies[1]);
+                // E = s·E_AB + (1 − s)·E_BA with s = ½ + ½·smoothstep(Δ/w), Δ = λ_B − λ_A:
+                // s = ½ where the order flips and 1 at Δ = w, its slope 0 at both, so the
+                // energy and its gradient are continuous.
+                s = 0.5 + 0.5 * t * t * (3.0 - 2.0 * t);
+                let ds_dl = 3.0 * t * (1.0 - t) / BLEND_WIDTH;
+                let de = e_ab - e_ba;
+                let g2 =
+                    (1.0 / hit_cos(&hits[0], d, segs) + 1.0 / hit_cos(&hits[rb], d, segs)).powi(2);
+                pull = de * ds_dl;
+                k_pull = (de.abs() * 3.0 / (BLEND_WIDTH * BLEND_WIDTH)
+                    + 1.5 / BLEND_WIDTH * f_ab.max(f_ba))
+                    * g2;
+            }
+            // (which order, its weight, whether it counts hits, the front hit's pull)
+            let (which, mult, count, front_pull) = match (blending, p) {
+                (false, _) => (0, 1.0, true, 0.0),
+                (true, 0) => (0, 0.0, false, 0.0),
+                (true, 1) => (1, 0.0, false, 0.0),
+                (true, 2) => (0, s, true, pull),
+                _ => (1, 1.0 - s, false, -pull),
+            };
+            let hits = match (which, &swapped) {
+                (1, Some(sw)) => sw,
+                _ => &hits,
+            };
             let mut e_strip = 0.0;
             let mut f_strip = 0.0;
             let tol = 1e-9;
@@ -764,12 +793,17 @@ pub(super) fn body_pass(
                 if hit.on.target == Target::None {
                     continue;
                 }
-                if weights[rank] > 0.0 {
+                // Only the blend's energy passes read these.
+                if blending && p < 2 && weights[rank] > 0.0 {
                     e_strip += 0.5 * law[rank].w * ds * weights[rank];
                     f_strip += 0.5 * law[rank].p.abs() * ds * weights[rank];
                 }
                 let weight = weights[rank] * mult;
-                let (y_extra, k_extra) = extra[rank];
+                let (y_extra, k_extra) = if rank == 0 && front_pull != 0.0 {
+                    (front_pull, k_pull)
+                } else {
+                    (0.0, 0.0)
+                };
                 if weight <= 0.0 && y_extra == 0.0 {
                     continue;
                 }
@@ -983,34 +1017,8 @@ pub(super) fn body_pass(
                     }
                 }
             }
-            (e_strip, f_strip)
-        };
-        let none = [(0.0, 0.0); SLOTS];
-        match blend {
-            None => {
-                run(&hits, 1.0, true, none);
-            }
-            Some((rb, t)) => {
-                let swapped = swap_front(&hits, ranks, rb, bodies);
-                let (e_ab, f_ab) = run(&hits, 0.0, false, none);
-                let (e_ba, f_ba) = run(&swapped, 0.0, false, none);
-                // E = s·E_AB + (1 − s)·E_BA with s = ½ + ½·smoothstep(Δ/w), Δ = λ_B − λ_A:
-                // s = ½ where the order flips and 1 at Δ = w, its slope 0 at both, so the
-                // energy and its gradient are continuous.
-                let s = 0.5 + 0.5 * t * t * (3.0 - 2.0 * t);
-                let ds_dl = 3.0 * t * (1.0 - t) / BLEND_WIDTH;
-                let de = e_ab - e_ba;
-                let g2 =
-                    (1.0 / hit_cos(&hits[0], d, segs) + 1.0 / hit_cos(&hits[rb], d, segs)).powi(2);
-                let kb = (de.abs() * 3.0 / (BLEND_WIDTH * BLEND_WIDTH)
-                    + 1.5 / BLEND_WIDTH * f_ab.max(f_ba))
-                    * g2;
-                let mut x_ab = none;
-                x_ab[0] = (de * ds_dl, kb);
-                let mut x_ba = none;
-                x_ba[0] = (-de * ds_dl, kb);
-                run(&hits, s, true, x_ab);
-                run(&swapped, 1.0 - s, false, x_ba);
+            if p < 2 {
+                energies[p] = (e_strip, f_strip);
             }
         }
     }
