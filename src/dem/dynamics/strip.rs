@@ -655,7 +655,7 @@ pub(super) fn body_pass(
                     * g2;
             }
             // (which order, its weight, whether it counts hits, the front hit's pull)
-            let (which, mult, count, front_pull) = match (blending, p) {
+            let (which, mult, counts_hits, front_pull) = match (blending, p) {
                 (false, _) => (0, 1.0, true, 0.0),
                 (true, 0) => (0, 0.0, false, 0.0),
                 (true, 1) => (1, 0.0, false, 0.0),
@@ -968,7 +968,7 @@ pub(super) fn body_pass(
                         r.f -= f;
                         r.torque += cross(at - rel, -f);
                         r.scale += fm.abs();
-                        if count {
+                        if counts_hits {
                             out.hits += 1;
                             if j != last_partner {
                                 out.partners += 1;
