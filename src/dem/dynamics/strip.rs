@@ -669,10 +669,7 @@ pub(super) fn body_pass(
             let mut e_strip = 0.0;
             let mut f_strip = 0.0;
             let tol = 1e-9;
-            let group = |r: usize| match hits[r].on.target {
-                Target::Body(j, _, _) => bodies.plate[j as usize],
-                _ => u32::MAX - r as u32,
-            };
+            let group = |r: usize| hit_group(&hits[r], bodies);
             let mut weights = [0.0; SLOTS];
             let mut in_sat = [false; SLOTS];
             // The screened face: its rest R, its members' total cover, whether it has several.
