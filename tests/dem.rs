@@ -61,6 +61,19 @@ fn three_faces() -> Bodies {
     b
 }
 
+/// Plate 0 as two 100 nm segments joined at x = 2 µm, plate 1 lying 6 nm above, centred over
+/// the joint: plate 1's strips there see both segments, whose covers add up to the strip's
+/// capacity when the joint is closed.
+fn joint_under_plate() -> Bodies {
+    let (two, ..) = two_plates(0.0, V2::zeros());
+    let t = two.thick[0];
+    let mut b = Bodies::default();
+    b.push(V2::new(2e-6 - 50e-9, 2e-6), 0.0, 50e-9, t, M, 0, 40);
+    b.push(V2::new(2e-6 + 50e-9, 2e-6), 0.0, 50e-9, t, M, 0, 40);
+    b.push(V2::new(2e-6, 2e-6 + 6e-9), 0.0, 100e-9, t, M, 1, 80);
+    b
+}
+
 /// Two parallel plates standing at 123° on the bottom platen, as struts of a loose first
 /// stage do: plate 0's lower end 0.45 nm above the platen, plate 1 beside it, 25 nm away
 /// across their faces and shifted by `dx` along x. Rays from plate 1's strips pass where plate
@@ -88,7 +101,10 @@ fn struts_on_platen(dx: f64) -> Bodies {
 /// cross. Where a strip's ray passes the corner between a plate standing on the platen and
 /// the platen, the nearest face swaps from one to the other, and with it the strip's energy
 /// (the platen's image is twice as far): unblended, the force jumped there by about one
-/// strip's P·Δs, which kept loose first stages of montmorillonite rattling (README).
+/// strip's P·Δs, which kept loose first stages of montmorillonite rattling (README). Where a
+/// plate lies over a flexible plate's joint, the two segments' covers of its strips there add
+/// up to the strip's capacity as the joint closes: the share min(c, R) had a kink there, and
+/// the joint chattered across the jump of its axial force (README).
 #[test]
 fn conservative_forces_are_continuous_where_face_ends_pass() {
     let (free, ..) = two_plates(0.0, V2::new(200e-9, 6e-9));
@@ -116,12 +132,15 @@ fn conservative_forces_are_continuous_where_face_ends_pass() {
             100e-9 * angle.sin() + t + 0.3e-9,
         ),
     );
+    let under = joint_under_plate();
     let three = three_faces();
     let struts = struts_on_platen(0.0);
     let cases = [
         ("beside a strut on the platen", &struts, 1, 1, 4e-9),
         ("free end", &free, 1, 0, 8e-9),
         ("joint", &joint, 2, 0, 8e-9),
+        ("joint opening under a plate, segment", &under, 0, 0, 0.6e-9),
+        ("joint opening under a plate, plate", &under, 0, 2, 0.6e-9),
         ("three faces", &three, 0, 0, 4e-9),
         ("steep crossing, lying plate", &steep, 1, 0, 1.5e-9),
         ("steep crossing, standing plate", &steep, 1, 1, 1.5e-9),
@@ -544,6 +563,15 @@ fn conservative_strip_forces_are_the_energy_gradient() {
         let dx = k as f64 * 0.1e-9;
         cases.push((format!("beside a strut {dx}"), struts_on_platen(dx)));
     }
+    // A plate over a flexible plate's joint, the joint closed, pressed together by 0.1 nm, or
+    // opened by up to 0.6 nm: the segments' covers of the strips over it add up to about the
+    // capacity, and their share is smoothed where the joint opens by 0.125–0.375 nm
+    // (`strip.rs`, SCREEN_BAND).
+    for dx in [-6e-10, -3e-10, -2e-10, -1.5e-10, -1e-10, 0.0, 1e-10] {
+        let mut b = joint_under_plate();
+        b.pos[0].x += dx;
+        cases.push((format!("joint under a plate {dx}"), b));
+    }
     let (_, cell, tables, mut ff) = two_plates(0.0, V2::zeros());
     ff.conservative = true;
     for (angle, b) in cases {
@@ -685,7 +713,8 @@ fn random_kaolinite_fabrics_converge_at_every_stage() {
 /// stages; e falls on every loading stage and rises on every unloading stage; Cc rises with
 /// the fraction (mean over the seeds); and Cs ≤ Cc. Cs equals Cc where the plates end as a
 /// contact-free parallel stack, which is reversible like the theory's (pure montmorillonite
-/// seeds 2 and 3 do), so the check is ≤, not the strict inequality of the issue. Before the
+/// seeds 2 and 3 do), so the check is ≤ (within the stages' convergence), not the strict
+/// inequality of the issue. Before the
 /// two nearest faces' orders were blended, pure montmorillonite seeds 2–4 each missed a
 /// stage (ratios 1.3e-2 and 2.1e-3 at 10 kPa, 4.8e-4 at the last unloading stage); under
 /// the ray rule seeds 1 and 4 miss 7 and 6 stages. At 30 plates neither rule converges every
@@ -712,8 +741,11 @@ fn ten_plate_random_fabrics_converge_at_every_stage_under_the_conservative_rule(
                 assert_eq!(rises, b.stress_kpa < a.stress_kpa, "{name}: {a:?} -> {b:?}");
             }
             let (cc, cs) = (r.cc.expect("Cc"), r.cs.expect("Cs"));
+            // A reversible stack gives Cs = Cc up to the stages' convergence: each e is
+            // settled to 1e-4 (physics.md §6 (c)), and a slope over log10(1600/400) = 0.6
+            // moves by at most about 2e-4 with it.
             assert!(
-                cs.value > 0.0 && cs.value <= cc.value * (1.0 + 1e-9),
+                cs.value > 0.0 && cs.value <= cc.value + 2e-4,
                 "{name}: {cc:?} {cs:?}"
             );
             sum += cc.value;

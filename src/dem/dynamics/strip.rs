@@ -307,6 +307,69 @@ const SLOTS: usize = 3;
 /// nearest faces of different plates (or a face and a wall) where their distances cross.
 const BLEND_WIDTH: f64 = 0.25e-9;
 
+/// Half width, in units of a strip's cover, of the band over which the conservative rule
+/// smooths the share of a face of several joined segments where its cover c meets the rest
+/// R it is left. The share min(c, R) has a kink there, and a force jump of
+/// ½Δs·(W̃ − W̃_behind)·∂c/∂x where a cover changes with position: the joined segments of a
+/// plate lying over a strip sit right at it (their covers add up to the strip's capacity,
+/// give or take the joint's opening, which shows the face behind through the gap), and the
+/// joint chattered across the jump. The band is scaled by how evenly the members share the
+/// cover ([`band_of`]), so it closes as one member's cover vanishes and the face's share
+/// meets a lone face's exact min: a lone face's cover never exceeds the capacity, and one that
+/// filled it exactly (a plate over the whole strip) would otherwise sit in the band's middle
+/// and lose a quarter of its width to the faces behind.
+const SCREEN_BAND: f64 = 0.05;
+
+/// A face of a strip under the conservative rule (a body's joined segments ranked as one, or
+/// a wall): its members' total cover c, its share G of the rest R it is left, ∂G/∂c, ∂G/∂R,
+/// and whether it has several members.
+#[derive(Debug, Clone, Copy, Default)]
+struct Face {
+    cover: f64,
+    share: f64,
+    d_cover: f64,
+    d_rest: f64,
+    several: bool,
+}
+
+/// The band half width b of a face whose members have the covers `covers` (total `cg`), and
+/// ∂b/∂c_m per member: 2·SCREEN_BAND·(1 − Σ(c_k/c_g)²), which is SCREEN_BAND for two equal
+/// covers and vanishes with either.
+fn band_of(covers: &[f64; SLOTS], member: &[bool; SLOTS], cg: f64) -> (f64, [f64; SLOTS]) {
+    let mut d = [0.0; SLOTS];
+    if cg <= 0.0 {
+        return (0.0, d);
+    }
+    let sq: f64 = (0..SLOTS)
+        .filter(|&m| member[m])
+        .map(|m| (covers[m] / cg).powi(2))
+        .sum();
+    for m in (0..SLOTS).filter(|&m| member[m]) {
+        d[m] = 2.0 * SCREEN_BAND * 2.0 / cg * (sq - covers[m] / cg);
+    }
+    (2.0 * SCREEN_BAND * (1.0 - sq), d)
+}
+
+/// The share G of a face of total cover `c` left the rest `rest` of a strip's capacity, with
+/// ∂G/∂c, ∂G/∂R and ∂G/∂b: min(c, R), smoothed over c − R ∈ (−b, b) as
+/// G = c − (c − R + b)²/4b, whose value and slopes meet both sides; never below 0.
+fn screen_share(c: f64, rest: f64, b: f64) -> (f64, f64, f64, f64) {
+    let x = c - rest;
+    if x <= -b {
+        (c, 1.0, 0.0, 0.0)
+    } else if x >= b {
+        (rest, 0.0, 1.0, 0.0)
+    } else {
+        let t = (x + b) / (2.0 * b);
+        let share = c - b * t * t;
+        if share > 0.0 {
+            (share, 1.0 - t, t, -(x + b) * (b - x) / (4.0 * b * b))
+        } else {
+            (0.0, 0.0, 0.0, 0.0)
+        }
+    }
+}
+
 /// The screening group of a hit: the plate of a body, each wall its own.
 fn hit_group(h: &Hit, bodies: &Bodies) -> Option<u32> {
     match h.on.target {
@@ -668,46 +731,66 @@ pub(super) fn body_pass(
             };
             let mut e_strip = 0.0;
             let mut f_strip = 0.0;
-            let tol = 1e-9;
             let group = |r: usize| hit_group(&hits[r], bodies);
             let mut weights = [0.0; SLOTS];
+            // Members of a face whose share depends on the rest it is left (screening, or in
+            // the band of `screen_share`): their W̃ enters the gains of the faces in front.
             let mut in_sat = [false; SLOTS];
-            // The screened face: its rest R, its members' total cover, whether it has several.
-            let mut sat: Option<(f64, f64, bool)> = None;
+            // Conservative rule: each rank's face, and the faces in order.
+            let mut grp = [usize::MAX; SLOTS];
+            // ∂G/∂b·∂b/∂c_r of each rank's face through its band.
+            let mut d_band = [0.0; SLOTS];
+            let mut faces = [Face::default(); SLOTS];
+            let mut n_faces = 0;
             if cons {
-                let mut seen = [false; SLOTS];
                 let mut rest = cap;
                 for r in 0..ranks {
-                    if seen[r] {
+                    if grp[r] != usize::MAX {
                         continue;
                     }
                     let g = group(r);
-                    let mut members = [false; SLOTS];
                     let (mut cg, mut count) = (0.0, 0);
                     for m in r..ranks {
-                        if !seen[m] && group(m) == g {
-                            members[m] = true;
-                            seen[m] = true;
+                        if grp[m] == usize::MAX && group(m) == g {
+                            grp[m] = n_faces;
                             cg += hits[m].cover;
                             count += 1;
                         }
                     }
-                    if cg > rest + tol {
-                        for m in (r..ranks).filter(|&m| members[m]) {
-                            weights[m] = if count == 1 {
-                                rest
-                            } else {
-                                hits[m].cover * (rest / cg)
-                            };
-                            in_sat[m] = true;
-                        }
-                        sat = Some((rest, cg, count > 1));
+                    let member: [bool; SLOTS] = std::array::from_fn(|m| grp[m] == n_faces);
+                    let covers: [f64; SLOTS] = std::array::from_fn(|m| hits[m].cover);
+                    let (b, db) = band_of(&covers, &member, cg);
+                    let (share, d_c, d_rest, d_b) = if count > 1 && b > 0.0 {
+                        let (share, d_c, d_rest, d_b) = screen_share(cg + 2.0 * b, rest, b);
+                        (share, d_c, d_rest, d_b + 2.0 * d_c)
+                    } else if cg > rest + 1e-9 {
+                        (rest, 0.0, 1.0, 0.0)
+                    } else {
+                        (cg, 1.0, 0.0, 0.0)
+                    };
+                    for m in (0..SLOTS).filter(|&m| member[m]) {
+                        d_band[m] = d_b * db[m];
+                    }
+                    for m in (r..ranks).filter(|&m| grp[m] == n_faces) {
+                        weights[m] = if count == 1 {
+                            share
+                        } else {
+                            hits[m].cover * (share / cg)
+                        };
+                        in_sat[m] = d_rest > 0.0;
+                    }
+                    faces[n_faces] = Face {
+                        cover: cg,
+                        share,
+                        d_cover: d_c,
+                        d_rest,
+                        several: count > 1,
+                    };
+                    n_faces += 1;
+                    rest -= share;
+                    if d_rest == 1.0 {
                         break;
                     }
-                    for m in (r..ranks).filter(|&m| members[m]) {
-                        weights[m] = hits[m].cover;
-                    }
-                    rest -= cg;
                 }
             } else {
                 // The ray rule: the nearest hit takes its cover, the next at most the rest.
@@ -716,12 +799,10 @@ pub(super) fn body_pass(
                 if hits[1].cover > rest {
                     weights[1] = rest;
                     in_sat[1] = true;
-                    sat = Some((rest, hits[1].cover, false));
                 } else {
                     weights[1] = hits[1].cover;
                 }
             }
-            let sat_multi = matches!(sat, Some((_, _, true)));
             // An end of a facing interval where it moves this strip's energy: where j's face ends
             // (not where i's own rays do), inside the strip under the ray rule, where ψφ > 0 under
             // the conservative one.
@@ -733,12 +814,15 @@ pub(super) fn body_pass(
                 }
             };
             let edges_in = |h: &Hit| inside(h.on.xlo) || inside(h.on.xhi);
-            // The screened face's W̃ is needed where the covers move its share R or its members'
-            // parts of it: an edge, or a fade (λ < 0) that changes a cover.
-            let sat_w = cons
-                && sat.is_some()
-                && (sat_multi
-                    || (0..ranks).any(|r| {
+            // The screening faces' W̃ is needed where the covers move their shares or their
+            // members' parts of them: a face of several members, a face in the band, an edge or
+            // a fade (λ < 0) that changes a cover in front.
+            let face_of = |r: usize| (grp[r] != usize::MAX).then(|| faces[grp[r]]);
+            let sat_w =
+                cons && faces[..n_faces].iter().any(|f| f.d_rest > 0.0)
+                    && (faces[..n_faces].iter().any(|f| {
+                        (f.several && f.share > 0.0) || (f.d_cover > 0.0 && f.d_cover < 1.0)
+                    }) || (0..ranks).any(|r| {
                         !in_sat[r] && weights[r] > 0.0 && (hits[r].lam < 0.0 || edges_in(&hits[r]))
                     }));
             let mut law = [StripLaw::default(); SLOTS];
@@ -749,41 +833,66 @@ pub(super) fn body_pass(
                         || blending
                         || moves
                         || (cons && (edges_in(hit) || hit.on.taper_d != 0.0));
-                    // A lone screened face's share does not depend on its cover, so not on its fade.
-                    let fades = cons && (sat_multi || !in_sat[r]);
+                    // A lone face left only the rest (screened) has a share that does not depend
+                    // on its cover, so not on its fade.
+                    let fades = cons && face_of(r).is_none_or(|f| f.several || f.d_cover > 0.0);
                     law[r] = strip_law(hit, d, i, (bodies, tables, fades), need_w);
                 }
             }
-            // W̄, the screened face's energy per unit of its cover, and each hit's gain ∂E/∂c_r
-            // (per ½Δs): W̃_r − W̄ in front of it, (R/c)(W̃_r − W̄) for a member of it.
-            let w_bar = match sat {
-                _ if !cons => 0.0,
-                None => 0.0,
-                Some((_, _, false)) => (0..ranks).find(|&r| in_sat[r]).map_or(0.0, |r| law[r].w),
-                Some((_, cg, true)) => {
-                    (0..ranks)
-                        .filter(|&r| in_sat[r])
-                        .map(|r| hits[r].cover * law[r].w)
-                        .sum::<f64>()
-                        / cg
-                }
-            };
+            // Each hit's gain ∂E/∂c_r (per ½Δs). Face g takes the share G_g of the rest R_g it
+            // is left and R_{g+1} = R_g − G_g goes on behind it; with W̄_g its energy per unit
+            // of its cover and a_g = ∂E/∂R_g = (∂G_g/∂R_g)·W̄_g + (1 − ∂G_g/∂R_g)·a_{g+1}
+            // (0 behind the last face), a member's gain is (G_g/c_g)(W̃_r − W̄_g) +
+            // (∂G_g/∂c_g)(W̄_g − a_{g+1}): W̃_r − W̄ in front of a screened face W̄,
+            // (R/c)(W̃_r − W̄) for a member of a screened face of several.
             let mut gain = [0.0; SLOTS];
-            if cons {
-                for r in 0..ranks {
-                    gain[r] = match (in_sat[r], sat) {
-                        (false, _) => law[r].w - w_bar,
-                        (true, Some((rest, cg, true))) => rest / cg * (law[r].w - w_bar),
-                        (true, _) => 0.0,
+            // (q′/q)·X_r is what a fade adds to the law's P − (q′/q)W̃_r: a fading hit's cover
+            // c_r = q_r·χ_r moves the energy by −(q′/q)·c_r·gain per unit λ, which on its
+            // weight w_r = c_r·G/c_g is −(q′/q)(W̃_r − X_r) with X_r = W̃_r − gain·c_g/G.
+            if cons && n_faces > 0 {
+                let mut w_bar = [0.0; SLOTS];
+                for (g, wb) in w_bar.iter_mut().enumerate().take(n_faces) {
+                    let cg = faces[g].cover;
+                    let members = (0..ranks).filter(|&r| grp[r] == g);
+                    *wb = if !faces[g].several {
+                        members.map(|r| law[r].w).sum()
+                    } else if cg > 0.0 {
+                        members.map(|r| hits[r].cover * law[r].w).sum::<f64>() / cg
+                    } else {
+                        0.0
                     };
                 }
-            }
-            // A fading hit's cover c_r = q_r·χ_r moves the energy by its gain: −(q_r′/q_r)·c_r·gain
-            // per unit λ, which on its weight w_r is (q_r′/q_r)·W̄ beside the −(q_r′/q_r)·W̃_r that
-            // the law already holds.
-            if cons && sat.is_some() {
-                for l in &mut law[..ranks] {
-                    l.p += l.fade_rate * w_bar;
+                let mut behind = [0.0; SLOTS];
+                let mut a = 0.0;
+                for g in (0..n_faces).rev() {
+                    behind[g] = a;
+                    a = faces[g].d_rest * w_bar[g] + (1.0 - faces[g].d_rest) * a;
+                }
+                for r in 0..ranks {
+                    let g = grp[r];
+                    if g == usize::MAX {
+                        continue;
+                    }
+                    let Face {
+                        cover: cg,
+                        share,
+                        d_cover: d_c,
+                        several,
+                        ..
+                    } = faces[g];
+                    let split = if several && cg > 0.0 {
+                        share / cg * (law[r].w - w_bar[g])
+                    } else {
+                        0.0
+                    };
+                    gain[r] = split + (d_c + d_band[r]) * (w_bar[g] - behind[g]);
+                    // (X_r = a_{g+1} for a lone face that takes its whole cover.)
+                    let x = match (several, d_c == 1.0) {
+                        (false, true) => behind[g],
+                        _ if share > 0.0 => law[r].w - gain[r] * (cg / share),
+                        _ => 0.0,
+                    };
+                    law[r].p += law[r].fade_rate * x;
                 }
             }
             for (rank, hit) in hits.iter().enumerate().take(ranks) {
