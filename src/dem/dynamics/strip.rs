@@ -332,20 +332,20 @@ struct Face {
     several: bool,
 }
 
-/// The band half width b of a face whose members have the covers `covers` (total `cg`), and
-/// ∂b/∂c_m per member: 2·SCREEN_BAND·(1 − Σ(c_k/c_g)²), which is SCREEN_BAND for two equal
-/// covers and vanishes with either.
-fn band_of(covers: &[f64; SLOTS], member: &[bool; SLOTS], cg: f64) -> (f64, [f64; SLOTS]) {
+/// The band half width b of a face whose members (`member`, ranks of `hits`) have the total
+/// cover `cg`, and ∂b/∂c_m per member: 2·SCREEN_BAND·(1 − Σ(c_k/c_g)²), which is
+/// SCREEN_BAND for two equal covers and vanishes with either.
+fn band_of(hits: &[Hit; SLOTS], member: &[bool; SLOTS], cg: f64) -> (f64, [f64; SLOTS]) {
     let mut d = [0.0; SLOTS];
     if cg <= 0.0 {
         return (0.0, d);
     }
     let sq: f64 = (0..SLOTS)
         .filter(|&m| member[m])
-        .map(|m| (covers[m] / cg).powi(2))
+        .map(|m| (hits[m].cover / cg).powi(2))
         .sum();
     for m in (0..SLOTS).filter(|&m| member[m]) {
-        d[m] = 2.0 * SCREEN_BAND * 2.0 / cg * (sq - covers[m] / cg);
+        d[m] = 2.0 * SCREEN_BAND * 2.0 / cg * (sq - hits[m].cover / cg);
     }
     (2.0 * SCREEN_BAND * (1.0 - sq), d)
 }
@@ -758,19 +758,22 @@ pub(super) fn body_pass(
                         }
                     }
                     let member: [bool; SLOTS] = std::array::from_fn(|m| grp[m] == n_faces);
-                    let covers: [f64; SLOTS] = std::array::from_fn(|m| hits[m].cover);
-                    let (b, db) = band_of(&covers, &member, cg);
-                    let (share, d_c, d_rest, d_b) = if count > 1 && b > 0.0 {
-                        let (share, d_c, d_rest, d_b) = screen_share(cg + 2.0 * b, rest, b);
-                        (share, d_c, d_rest, d_b + 2.0 * d_c)
-                    } else if cg > rest + 1e-9 {
-                        (rest, 0.0, 1.0, 0.0)
+                    let (b, db) = if count > 1 {
+                        band_of(hits, &member, cg)
                     } else {
-                        (cg, 1.0, 0.0, 0.0)
+                        (0.0, [0.0; SLOTS])
                     };
-                    for m in (0..SLOTS).filter(|&m| member[m]) {
-                        d_band[m] = d_b * db[m];
-                    }
+                    let (share, d_c, d_rest) = if b > 0.0 {
+                        let (share, d_c, d_rest, d_b) = screen_share(cg + 2.0 * b, rest, b);
+                        for m in (0..SLOTS).filter(|&m| member[m]) {
+                            d_band[m] = (d_b + 2.0 * d_c) * db[m];
+                        }
+                        (share, d_c, d_rest)
+                    } else if cg > rest + 1e-9 {
+                        (rest, 0.0, 1.0)
+                    } else {
+                        (cg, 1.0, 0.0)
+                    };
                     for m in (r..ranks).filter(|&m| grp[m] == n_faces) {
                         weights[m] = if count == 1 {
                             share
