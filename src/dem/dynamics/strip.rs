@@ -774,7 +774,7 @@ pub(super) fn body_pass(
                     } else {
                         (cg, 1.0, 0.0)
                     };
-                    for m in (r..ranks).filter(|&m| grp[m] == n_faces) {
+                    for m in (r..ranks).filter(|&m| member[m]) {
                         weights[m] = if count == 1 {
                             share
                         } else {
@@ -799,12 +799,7 @@ pub(super) fn body_pass(
                 // The ray rule: the nearest hit takes its cover, the next at most the rest.
                 weights[0] = hits[0].cover;
                 let rest = cap - hits[0].cover;
-                if hits[1].cover > rest {
-                    weights[1] = rest;
-                    in_sat[1] = true;
-                } else {
-                    weights[1] = hits[1].cover;
-                }
+                weights[1] = hits[1].cover.min(rest);
             }
             // An end of a facing interval where it moves this strip's energy: where j's face ends
             // (not where i's own rays do), inside the strip under the ray rule, where ψφ > 0 under
