@@ -160,7 +160,11 @@ impl Forces {
             PassScratch::default,
             |scratch, (i, out)| {
                 let scene = (bodies, segs, cell, tables, ff, inter_ro);
-                body_pass(i, scene, energy, scratch, inbox, out);
+                if ff.conservative {
+                    body_pass::<true>(i, scene, energy, scratch, inbox, out);
+                } else {
+                    body_pass::<false>(i, scene, energy, scratch, inbox, out);
+                }
             },
         );
         let np = inter.pairs.len();

@@ -432,7 +432,11 @@ fn offer(slots: &mut [Offer], h: Offer) {
 /// share is its hat (the energy density interpolated between strip centres) weighed by the
 /// face's ψ ([`super::fringe`]), so the gradient, the cover forces included, is continuous
 /// too where face ends pass strip boundaries, each other's ends and joints.
-pub(super) fn body_pass(
+///
+/// `CONS` is the force field's `conservative`, a constant so that each rule's pass is compiled
+/// without the other's branches and with its own number of ranks: with both in one body the
+/// ray rule's pass ran about 30 % slower (the same results bit for bit).
+pub(super) fn body_pass<const CONS: bool>(
     i: usize,
     (bodies, segs, cell, tables, ff, inter): SceneRef,
     energy: bool,
@@ -474,7 +478,7 @@ pub(super) fn body_pass(
     let plate = bodies.plate[i];
     let joint_lo = i > 0 && bodies.plate[i - 1] == plate;
     let joint_hi = i + 1 < bodies.len() && bodies.plate[i + 1] == plate;
-    let fringe = if ff.conservative {
+    let fringe = if CONS {
         // The plate's segments are consecutive bodies.
         let first = (0..i)
             .rev()
@@ -496,7 +500,7 @@ pub(super) fn body_pass(
     // Under the conservative rule strip s stands for the hat φ_s around its centre (the
     // energy density interpolated between centres) weighed by ψ; under the ray rule, for its
     // own length of a sharp face.
-    let cons = ff.conservative;
+    let cons = CONS;
     let hat = |s: usize| Hat {
         c: x_start + (s as f64 + 0.5) * ds,
         ds,
@@ -536,7 +540,7 @@ pub(super) fn body_pass(
             {
                 continue;
             }
-            let (taper, taper_d) = if ff.conservative {
+            let (taper, taper_d) = if cons {
                 taper(nrm * side, sj.axis)
             } else {
                 (1.0, 0.0)
