@@ -519,3 +519,29 @@ fn the_schemas_compile_and_the_examples_are_specs() {
         validate_named(&doc, "JobSpec", &spec);
     }
 }
+
+/// An integer written with a zero fractional part (`2.0`) is an integer to JSON Schema and so
+/// to the contract: the server accepts it (it answered 422 "expected u32" before) and caches it
+/// as the same computation as `2`; a real fraction is still refused naming the field.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn integers_with_a_zero_fractional_part_are_integers() {
+    let t = TestServer::start(|_| {}).await;
+    let mut spec = theory_spec(0.3);
+    spec["fluid"]["valence"] = json!(2);
+    spec["sample"] = json!({"particles": 10, "seed": 3});
+    let first = t.post("/api/jobs", &[], &spec).await;
+    assert_eq!(first.status, 201, "{}", first.text);
+    let id = first.json["id"].as_str().unwrap().to_string();
+    t.wait_status(&id, "succeeded").await;
+
+    spec["fluid"]["valence"] = json!(2.0);
+    spec["sample"] = json!({"particles": 10.0, "seed": 3.0});
+    let hit = t.post("/api/jobs", &[], &spec).await;
+    assert_eq!(hit.status, 200, "{}", hit.text);
+    assert_eq!(hit.json["id"], id);
+
+    spec["fluid"]["valence"] = json!(2.5);
+    let r = t.post("/api/jobs", &[], &spec).await;
+    assert_eq!(r.status, 422, "{}", r.text);
+    assert_eq!(r.json["field"], "/fluid/valence");
+}

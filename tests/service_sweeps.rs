@@ -182,6 +182,10 @@ async fn bad_sweeps_get_422_naming_the_field() {
             "/seeds",
         ),
         (
+            json!({"montmorillonite_fractions": [0.1], "seeds": 1.5}),
+            "/seeds",
+        ),
+        (
             json!({"montmorillonite_fractions": [0.1], "colour": 1}),
             "/colour",
         ),
@@ -194,6 +198,11 @@ async fn bad_sweeps_get_422_naming_the_field() {
         assert_eq!(r.status, 422, "{body}: {}", r.text);
         assert_eq!(r.json["field"], field, "{body}");
     }
+    // `2.0` is the integer 2 to JSON Schema, and so to the contract.
+    let body = json!({"base": slow_spec(1, 1), "montmorillonite_fractions": [0.1], "seeds": 2.0});
+    let r = t.post("/api/sweeps", &[], &body).await;
+    assert_eq!(r.status, 201, "{}", r.text);
+    assert_eq!(r.json["seeds"], 2);
     let nobody = "5b0c7d1e-0000-4000-8000-000000000000";
     for path in [
         "/api/sweeps/{id}",

@@ -119,3 +119,46 @@ fn bounds_survive_the_canonical_round_trip_and_names_count_characters() {
     JobSpec::parse(&format!(r#"{{"name": "{name}"}}"#)).expect("200 characters are allowed");
     assert_eq!(field_of(&format!(r#"{{"name": "{name}é"}}"#)), "/name");
 }
+
+/// JSON Schema's `integer` (api/openapi.yaml) is any number without a fractional part: the
+/// integer fields take `3.0` as 3, and still refuse a fraction, a negative number or one past
+/// their type, naming the field.
+#[test]
+fn integer_fields_take_numbers_without_a_fractional_part() {
+    let s = JobSpec::parse(
+        r#"{"fluid": {"valence": 2.0}, "sample": {"particles": 10.0, "seed": 7.0},
+            "minerals": {"montmorillonite": {"segments": 3.0, "layers_per_particle": 1.0}},
+            "solver": {"max_steps_per_stage": 100.0, "strips_per_face": 4.0, "threads": 1.0}}"#,
+    )
+    .unwrap();
+    let written = JobSpec::parse(
+        r#"{"fluid": {"valence": 2}, "sample": {"particles": 10, "seed": 7},
+            "minerals": {"montmorillonite": {"segments": 3, "layers_per_particle": 1}},
+            "solver": {"max_steps_per_stage": 100, "strips_per_face": 4, "threads": 1}}"#,
+    )
+    .unwrap();
+    assert_eq!(s, written);
+    assert_eq!(s.canonical_hash(), written.canonical_hash());
+    let nulls = JobSpec::parse(r#"{"solver": {"threads": null, "strips_per_face": null}}"#);
+    assert_eq!(nulls.unwrap().solver.threads, None);
+    for (json, field) in [
+        (r#"{"fluid": {"valence": 2.5}}"#, "/fluid/valence"),
+        (r#"{"sample": {"particles": -1}}"#, "/sample/particles"),
+        (r#"{"sample": {"particles": -1.0}}"#, "/sample/particles"),
+        (
+            r#"{"sample": {"particles": 4294967296}}"#,
+            "/sample/particles",
+        ),
+        (
+            r#"{"sample": {"seed": 1.8446744073709552e19}}"#,
+            "/sample/seed",
+        ),
+        (r#"{"solver": {"threads": 1.5}}"#, "/solver/threads"),
+        (
+            r#"{"solver": {"max_steps_per_stage": "many"}}"#,
+            "/solver/max_steps_per_stage",
+        ),
+    ] {
+        assert_eq!(field_of(json), field, "{json}");
+    }
+}

@@ -25,6 +25,64 @@ impl SpecError {
     }
 }
 
+/// The integer fields read a JSON number as JSON Schema's `integer` does (api/openapi.yaml): any
+/// number without a fractional part, so `3.0` is the integer 3 as much as `3` is; `2.5`, a
+/// negative number or one past the field's type is refused like any other invalid value.
+mod whole {
+    use serde::de::{Error, Unexpected, Visitor};
+    use serde::{Deserialize, Deserializer};
+
+    /// A non-negative integer, written with or without a zero fractional part.
+    struct Whole(u64);
+
+    impl<'de> Deserialize<'de> for Whole {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl Visitor<'_> for V {
+                type Value = Whole;
+                fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                    f.write_str("a non-negative integer")
+                }
+                fn visit_u64<E: Error>(self, v: u64) -> Result<Whole, E> {
+                    Ok(Whole(v))
+                }
+                fn visit_i64<E: Error>(self, v: i64) -> Result<Whole, E> {
+                    u64::try_from(v)
+                        .map(Whole)
+                        .map_err(|_| E::invalid_value(Unexpected::Signed(v), &self))
+                }
+                fn visit_f64<E: Error>(self, v: f64) -> Result<Whole, E> {
+                    // 2^64 is the first float past u64::MAX.
+                    if v.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(&v) {
+                        Ok(Whole(v as u64))
+                    } else {
+                        Err(E::invalid_value(Unexpected::Float(v), &self))
+                    }
+                }
+            }
+            d.deserialize_any(V)
+        }
+    }
+
+    fn narrow<E: Error>(v: u64) -> Result<u32, E> {
+        u32::try_from(v).map_err(|_| E::invalid_value(Unexpected::Unsigned(v), &"a u32"))
+    }
+
+    pub fn u64<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        Whole::deserialize(d).map(|w| w.0)
+    }
+
+    pub fn u32<'de, D: Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+        narrow(Whole::deserialize(d)?.0)
+    }
+
+    pub fn option_u32<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
+        Option::<Whole>::deserialize(d)?
+            .map(|w| narrow(w.0))
+            .transpose()
+    }
+}
+
 /// Which model computes the curve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
 #[serde(rename_all = "snake_case")]
@@ -142,6 +200,7 @@ pub struct FluidSpec {
     /// Concentration of each ion species, mol/L.
     pub concentration_mol_per_l: f64,
     /// Ion valence of the symmetric v:v electrolyte.
+    #[serde(deserialize_with = "whole::u32")]
     pub valence: u32,
     pub temperature_k: f64,
     pub relative_permittivity: f64,
@@ -180,8 +239,10 @@ pub struct MineralSpec {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flexible: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "whole::option_u32")]
     pub segments: Option<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "whole::option_u32")]
     pub layers_per_particle: Option<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub youngs_modulus_gpa: Option<f64>,
@@ -198,7 +259,9 @@ pub struct MineralsSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct SampleSpec {
     /// Total number of plates (all minerals).
+    #[serde(deserialize_with = "whole::u32")]
     pub particles: u32,
+    #[serde(deserialize_with = "whole::u64")]
     pub seed: u64,
     pub fabric: Fabric,
     pub lateral_boundary: LateralBoundary,
@@ -250,6 +313,7 @@ pub struct SolverSpec {
     /// 50 000, converged 86 of 104 stages of eight 30-plate montmorillonite-bearing samples
     /// at 30aa14b where 20 000 converged 73, for 1.6 times the steps (README): the loose card-houses of
     /// the first loading stages need more than 20 000 steps to seat.
+    #[serde(deserialize_with = "whole::u64")]
     pub max_steps_per_stage: u64,
     /// Safety factor on the critical time step; `None` uses the scheme's own
     /// ([`Scheme::default_time_step_factor`]).
@@ -257,6 +321,7 @@ pub struct SolverSpec {
     pub time_step_factor: Option<f64>,
     /// Strips per plate face; `None` uses the rule of physics.md §5 (≤ min(0.25/K, L/20)).
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "whole::option_u32")]
     pub strips_per_face: Option<u32>,
     /// Coulomb friction coefficient μ of mechanical contact.
     pub friction_coefficient: f64,
@@ -268,6 +333,7 @@ pub struct SolverSpec {
     pub strip_rule: StripRule,
     /// Worker threads for force evaluation; `None` uses the ambient rayon pool.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "whole::option_u32")]
     pub threads: Option<u32>,
 }
 

@@ -64,6 +64,16 @@ pub fn member_specs(base: &JobSpec, fractions: &[f64], seeds: u64) -> Vec<JobSpe
     out
 }
 
+/// A JSON number as JSON Schema's `integer` reads it: without a fractional part, `3.0` as
+/// much as `3`.
+fn whole(v: &Value) -> Option<u64> {
+    v.as_u64().or_else(|| {
+        v.as_f64()
+            .filter(|f| f.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(f))
+            .map(|f| f as u64)
+    })
+}
+
 /// A validated sweep request.
 struct SweepRequest {
     base: JobSpec,
@@ -129,8 +139,7 @@ fn parse_request(state: &AppState, value: Value) -> ApiResult<SweepRequest> {
     }
     let seeds = match obj.remove("seeds") {
         None => 1,
-        Some(v) => v
-            .as_u64()
+        Some(v) => whole(&v)
             .filter(|n| (1..=MAX_SEEDS).contains(n))
             .ok_or_else(|| {
                 ApiError::unprocessable(
