@@ -36,14 +36,31 @@ paths:
       operationId: submitJob
       summary: Submit a job spec.
       description: |
-        The spec is validated (defaults filled in for absent fields; `{}` is valid). A spec whose
-        canonical form equals that of a job that already succeeded returns that job with 200 and
-        no recomputation; otherwise a new job is queued (201).
+        The spec is validated (defaults filled in for absent fields; `{}` is valid) and checked
+        against the server's limits (`max_particles`, `max_stages`: 422 naming the field and
+        the `limit`). A spec whose canonical form equals that of a job that already succeeded
+        returns that job with 200 and no recomputation; otherwise a new job is queued (201), or
+        503 when the queue is full.
       requestBody:
         required: true
         content:
           application/json:
             schema: { $ref: '#/components/schemas/JobSpec' }
+            examples:
+              theory:
+                summary: The theory model (instant), as api/examples/theory-30pct.json.
+                value:
+                  name: 30 % montmorillonite, 10 mM, theory
+                  model: theory
+                  mixture: { montmorillonite_fraction: 0.3 }
+                  fluid: { concentration_mol_per_l: 0.01 }
+              tinyDem:
+                summary: A DEM job of 10 plates and three short stages (about a second).
+                value:
+                  model: dem
+                  sample: { particles: 10, seed: 1 }
+                  loading: { stages_kpa: [10, 100], unloading_kpa: [50] }
+                  solver: { max_steps_per_stage: 3000 }
       responses:
         '200':
           description: 'Cache hit: the succeeded job with the same canonical spec.'
@@ -52,6 +69,12 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
+          links:
+            GetJob: { operationId: getJob, parameters: { id: '$response.body#/id' } }
+            GetJobResult: { operationId: getJobResult, parameters: { id: '$response.body#/id' } }
+            GetJobCurveCsv: { operationId: getJobCurveCsv, parameters: { id: '$response.body#/id' } }
+            GetJobEvents: { operationId: getJobEvents, parameters: { id: '$response.body#/id' } }
+            DeleteJob: { operationId: deleteJob, parameters: { id: '$response.body#/id' } }
         '201':
           description: The job was queued.
           headers:
@@ -63,6 +86,7 @@ paths:
             GetJob: { operationId: getJob, parameters: { id: '$response.body#/id' } }
             GetJobResult: { operationId: getJobResult, parameters: { id: '$response.body#/id' } }
             GetJobCurveCsv: { operationId: getJobCurveCsv, parameters: { id: '$response.body#/id' } }
+            GetJobEvents: { operationId: getJobEvents, parameters: { id: '$response.body#/id' } }
             CancelJob: { operationId: cancelJob, parameters: { id: '$response.body#/id' } }
             DeleteJob: { operationId: deleteJob, parameters: { id: '$response.body#/id' } }
         '400': { $ref: '#/components/responses/Error' }
@@ -209,12 +233,20 @@ paths:
       description: |
         Each (fraction, seed) run is an ordinary job: seeds are `base.sample.seed + 0..seeds`.
         A run whose canonical spec already succeeded (or is queued or running) is reused, not
-        queued again. The queue must have room for all new runs (else 503).
+        queued again. The base is checked as a job spec, server limits included. The runs
+        (fractions × seeds) must fit the queue's capacity (else 422 naming `/seeds`), and the
+        queue must have room for all new runs (else 503).
       requestBody:
         required: true
         content:
           application/json:
             schema: { $ref: '#/components/schemas/SweepRequest' }
+            examples:
+              theory:
+                summary: Three fractions of the theory model (instant).
+                value:
+                  base: { model: theory, fluid: { concentration_mol_per_l: 0.01 } }
+                  montmorillonite_fractions: [0, 0.5, 1]
       responses:
         '201':
           description: The sweep was created.
@@ -228,6 +260,9 @@ paths:
           links:
             GetSweep: { operationId: getSweep, parameters: { id: '$response.body#/id' } }
             GetSweepTableCsv: { operationId: getSweepTableCsv, parameters: { id: '$response.body#/id' } }
+            GetSweepEvents: { operationId: getSweepEvents, parameters: { id: '$response.body#/id' } }
+            GetFirstRun: { operationId: getJob, parameters: { id: '$response.body#/jobs/0/id' } }
+            CancelFirstRun: { operationId: cancelJob, parameters: { id: '$response.body#/jobs/0/id' } }
         '400': { $ref: '#/components/responses/Error' }
         '401': { $ref: '#/components/responses/Error' }
         '413': { $ref: '#/components/responses/Error' }
@@ -304,7 +339,10 @@ paths:
         values, never extrapolated), else `theory`. `refine=true` queues the DEM runs of this
         spec with `seeds` seeds (default 1) that are neither done nor in flight and lists
         their ids in `jobs`; it needs the token when the server has one. Bad parameters get
-        422 naming the parameter in `field`.
+        422 naming the parameter in `field`. The spec is checked against the server's limits
+        whether or not it is refined: `particles` (default 200) at most `max_particles`, and
+        its stages, the default programme's 13 (a query parameter cannot give a list), at most
+        `max_stages`.
       parameters:
         - { name: montmorillonite_fraction, in: query, required: true, schema: { type: number, minimum: 0, maximum: 1 } }
         - { name: concentration_mol_per_l, in: query, schema: { type: number, minimum: 1.0e-7, maximum: 1 } }
@@ -312,10 +350,10 @@ paths:
         - { name: temperature_k, in: query, schema: { type: number, minimum: 250, maximum: 450 } }
         - { name: relative_permittivity, in: query, schema: { type: number, minimum: 1, maximum: 200 } }
         - { name: boundary_condition, in: query, schema: { enum: [constant_potential, constant_charge] } }
-        - { name: particles, in: query, schema: { type: integer, minimum: 1, maximum: 1000000 } }
+        - { name: particles, in: query, description: 'Default 200; at most the server''s `max_particles`.', schema: { type: integer, minimum: 1, maximum: 1000000 } }
         - { name: fabric, in: query, schema: { enum: [random, parallel] } }
         - { name: refine, in: query, schema: { type: boolean, default: false } }
-        - { name: seeds, in: query, schema: { type: integer, minimum: 1, maximum: 20, default: 1 } }
+        - { name: seeds, in: query, description: 'Runs queued with refine=true (503 when the queue has no room for them).', schema: { type: integer, minimum: 1, maximum: 20, default: 1 } }
       responses:
         '200':
           description: The prediction.
@@ -607,10 +645,17 @@ components:
         base: { $ref: '#/components/schemas/JobSpec' }
         montmorillonite_fractions:
           type: array
+          description: Distinct fractions (two within 1e-9 of each other are the same one, 422).
           minItems: 1
           maxItems: 101
+          uniqueItems: true
           items: { type: number, minimum: 0, maximum: 1 }
-        seeds: { type: integer, minimum: 1, maximum: 20, default: 1 }
+        seeds:
+          type: integer
+          description: Runs per fraction; fractions × seeds must fit the server's queue capacity.
+          minimum: 1
+          maximum: 20
+          default: 1
     SweepRow:
       type: object
       required: [montmorillonite_fraction, runs, cc, cs, theory]
@@ -774,7 +819,11 @@ components:
       description: Optional per-mineral overrides; absent (or null) fields take the mineral's defaults.
       additionalProperties: false
       properties:
-        specific_surface_m2_per_g: { type: [number, 'null'], exclusiveMinimum: 0, maximum: 3000 }
+        specific_surface_m2_per_g:
+          type: [number, 'null']
+          exclusiveMinimum: 0
+          maximum: 3000
+          description: Without `thickness_nm`, specific_surface_m2_per_g × specific_gravity (given or default) must be from 2 to 20000, so that the default thickness 2000/(S·Gs) nm is in range.
         cec_meq_per_100g: { type: [number, 'null'], exclusiveMinimum: 0, maximum: 1000 }
         specific_gravity: { type: [number, 'null'], minimum: 1, maximum: 10 }
         length_nm: { type: [number, 'null'], minimum: 5, maximum: 100000 }
@@ -826,22 +875,29 @@ components:
           type: object
           additionalProperties: false
           properties:
-            particles: { type: integer, minimum: 1, maximum: 1000000 }
+            particles:
+              type: integer
+              minimum: 1
+              maximum: 1000000
+              description: Plates in the sample (default 200); at most the server's `max_particles` (`claydem serve --max-particles`, default 5000), else 422 with `limit`.
             seed: { type: integer, minimum: 0, maximum: 18446744073709551615 }
             fabric: { enum: [random, parallel] }
             lateral_boundary: { enum: [periodic, walls] }
             initial_void_ratio: { type: [number, 'null'], minimum: 0.5, maximum: 200 }
         loading:
           type: object
+          description: At most 1000 stages in all (loading + unloading), and at most the server's `max_stages` (`claydem serve --max-stages`, default 64), else 422 with `limit`; the default programme has 8 + 5 = 13.
           additionalProperties: false
           properties:
             stages_kpa:
               type: array
+              description: Strictly increasing. Default [10, 20, 50, 100, 200, 400, 800, 1600].
               minItems: 1
               maxItems: 1000
               items: { type: number, exclusiveMinimum: 0, maximum: 1.0e7 }
             unloading_kpa:
               type: array
+              description: Strictly decreasing, each below the last loading stage. Default [800, 400, 200, 100, 50].
               maxItems: 1000
               items: { type: number, exclusiveMinimum: 0, maximum: 1.0e7 }
         solver:

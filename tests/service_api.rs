@@ -545,3 +545,35 @@ async fn integers_with_a_zero_fractional_part_are_integers() {
     assert_eq!(r.status, 422, "{}", r.text);
     assert_eq!(r.json["field"], "/fluid/valence");
 }
+
+/// Every request example of the document (schemathesis sends them first) validates against
+/// its schema, and the server accepts it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_documented_request_examples_are_valid_and_accepted() {
+    let t = TestServer::start(|c| c.runner = slow_runner()).await;
+    let mut seen = 0;
+    for (path, item) in t.doc["paths"].as_object().unwrap().clone() {
+        for (method, op) in item.as_object().unwrap() {
+            let Some(media) = op.pointer("/requestBody/content/application~1json") else {
+                continue;
+            };
+            let examples = media["examples"].as_object().cloned().unwrap_or_default();
+            for (name, example) in examples {
+                let what = format!("{method} {path} example {name}");
+                validate(&t.doc, &media["schema"], &example["value"], &what);
+                let r = t
+                    .call(
+                        &method.to_uppercase(),
+                        &path,
+                        &[],
+                        Some(&example["value"]),
+                        &[],
+                    )
+                    .await;
+                assert!([200, 201].contains(&r.status), "{what}: {}", r.text);
+                seen += 1;
+            }
+        }
+    }
+    assert!(seen >= 3, "{seen} examples");
+}
