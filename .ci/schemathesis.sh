@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Contract test: schemathesis against api/openapi.yaml and a live `claydem serve` (a release
 # build on a loopback port, a temporary database, a token), bounded in time; fails on any
-# failure it finds. The server computes one job at a time on one thread with small limits, so
-# the real DEM jobs schemathesis submits cannot swamp the machine; the queue still answers
-# (503 when full), and the server is killed at the end.
+# failure it finds. The server computes one job at a time on one thread with small limits, and
+# the real DEM jobs schemathesis submits are kept short (.ci/schemathesis_hooks.py, which also
+# gives schemathesis the server's limits), so they cannot swamp the machine and the queue
+# drains during the run; it still answers 503 when full, and the server is killed at the end.
 #
 #   .ci/schemathesis.sh                      # SCHEMATHESIS_SEED, SCHEMATHESIS_EXAMPLES override
 set -euo pipefail
@@ -26,9 +27,13 @@ cleanup() {
 trap cleanup EXIT
 
 token=$(od -An -N16 -tx1 /dev/urandom | tr -d ' \n')
+# The server's limits; .ci/schemathesis_hooks.py reads the same variables to add them to the
+# schema schemathesis tests against. 13 stages is the default loading programme, which a
+# prediction always runs: with fewer, every prediction would be refused.
+export CLAYDEM_MAX_PARTICLES=20 CLAYDEM_MAX_STAGES=13 CLAYDEM_QUEUE_CAPACITY=8
 CLAYDEM_TOKEN=$token RUST_LOG=warn target/release/claydem serve --addr 127.0.0.1:0 \
-  --db "$work/claydem.db" --workers 1 --job-threads 1 --queue-capacity 8 \
-  --max-particles 20 --max-stages 8 2>"$work/server.log" &
+  --db "$work/claydem.db" --workers 1 --job-threads 1 --queue-capacity "$CLAYDEM_QUEUE_CAPACITY" \
+  --max-particles "$CLAYDEM_MAX_PARTICLES" --max-stages "$CLAYDEM_MAX_STAGES" 2>"$work/server.log" &
 server=$!
 url=
 for _ in $(seq 100); do

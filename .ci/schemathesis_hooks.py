@@ -1,0 +1,115 @@
+"""schemathesis hooks of .ci/schemathesis.sh (loaded through .ci/schemathesis.toml).
+
+api/openapi.yaml is the contract of every claydem server; the one the script starts also has
+its own limits (`--max-particles`, `--max-stages`, `--queue-capacity`), which a static document
+cannot state. Two hooks bring them in, read from the same environment variables as the server:
+
+* `before_load_schema` adds this server's limits to the schema schemathesis loads, as far as
+  JSON Schema can state them, and never stricter than the server: a body invalid for the
+  narrowed schema is one the server refuses (422 naming the field and the `limit`), so negative
+  cases stay negative. The sum of stages, loading + unloading, is left to the server, which
+  answers 422 to a positive case over it (JSON Schema cannot add two lengths without one
+  branch per split, which multiplies the cases of the coverage phase).
+* `map_case` keeps the DEM jobs of positive cases short: it caps `solver.max_steps_per_stage`
+  (the contract allows up to 1e9 steps per stage, and a stage of 50 000 steps, the default,
+  takes seconds even on 20 plates), so the single worker drains the queue during the run
+  instead of spending it on one job. Theory jobs and negative cases are left as generated.
+"""
+
+import os
+
+import schemathesis
+from schemathesis import GenerationMode
+
+MAX_PARTICLES = int(os.environ["CLAYDEM_MAX_PARTICLES"])
+MAX_STAGES = int(os.environ["CLAYDEM_MAX_STAGES"])
+QUEUE_CAPACITY = int(os.environ["CLAYDEM_QUEUE_CAPACITY"])
+# Step budget of a stage in the positive DEM jobs this run submits.
+MAX_STEPS = int(os.environ.get("SCHEMATHESIS_MAX_STEPS_PER_STAGE", "20"))
+
+# The spec's defaults (src/dem/spec.rs) that the limits apply to when a field is absent.
+DEFAULT_PARTICLES = 200
+DEFAULT_LOADING_STAGES = 8
+DEFAULT_UNLOADING_STAGES = 5
+
+
+@schemathesis.hook
+def before_load_schema(ctx, raw_schema):
+    schemas = raw_schema["components"]["schemas"]
+
+    # At most MAX_PARTICLES plates; when the default is over it, the field is required (and so
+    # the section holding it).
+    spec = schemas["JobSpec"]
+    sample = spec["properties"]["sample"]
+    particles = sample["properties"]["particles"]
+    particles["maximum"] = min(particles["maximum"], MAX_PARTICLES)
+    if DEFAULT_PARTICLES > MAX_PARTICLES:
+        sample.setdefault("required", []).append("particles")
+        spec.setdefault("required", []).append("sample")
+    # At most MAX_STAGES stages in all, loading + unloading, an absent list counting as its
+    # default: each list alone is at most that (there is at least one loading stage), and the
+    # whole loading section is required when the default programme is over it. The sum itself
+    # (a cross-field rule JSON Schema cannot state) is left to the server: a positive case over
+    # it is refused with 422, as documented.
+    loading = spec["properties"]["loading"]["properties"]
+    loading["stages_kpa"]["maxItems"] = min(loading["stages_kpa"]["maxItems"], MAX_STAGES)
+    loading["unloading_kpa"]["maxItems"] = min(loading["unloading_kpa"]["maxItems"], MAX_STAGES - 1)
+    if DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES > MAX_STAGES:
+        spec.setdefault("required", []).append("loading")
+
+    # A sweep without a base runs `{}`, which the limits may refuse; and its runs, fractions ×
+    # seeds, must fit the queue: one branch per largest number of fractions, over the seeds
+    # that allow it (the first branch also holds a sweep without seeds, which runs one).
+    sweep = schemas["SweepRequest"]
+    if DEFAULT_PARTICLES > MAX_PARTICLES or DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES > MAX_STAGES:
+        sweep["required"].append("base")
+    seeds_by_fractions = {}
+    for n in range(1, min(sweep["properties"]["seeds"]["maximum"], QUEUE_CAPACITY) + 1):
+        seeds_by_fractions.setdefault(QUEUE_CAPACITY // n, []).append(n)
+    sweep["anyOf"] = [
+        {
+            **({"required": ["seeds"]} if seeds[0] > 1 else {}),
+            "properties": {
+                "seeds": {"minimum": seeds[0], "maximum": seeds[-1]},
+                "montmorillonite_fractions": {"maxItems": fractions},
+            },
+        }
+        for fractions, seeds in seeds_by_fractions.items()
+    ]
+
+    # A prediction's spec is checked against the same limits (its stages are the default 13).
+    predict = raw_schema["paths"]["/api/predict"]["get"]
+    for parameter in predict["parameters"]:
+        if parameter["name"] == "particles":
+            schema = parameter["schema"]
+            schema["maximum"] = min(schema["maximum"], MAX_PARTICLES)
+            if DEFAULT_PARTICLES > MAX_PARTICLES:
+                parameter["required"] = True
+    assert DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES <= MAX_STAGES, (
+        "with fewer than 13 stages allowed no prediction is ever answered: raise --max-stages"
+    )
+
+
+def _short(spec):
+    """A positive DEM spec with at most MAX_STEPS steps per stage."""
+    if not isinstance(spec, dict) or spec.get("model") == "theory":
+        return spec
+    spec = dict(spec)
+    solver = dict(spec.get("solver") or {})
+    solver["max_steps_per_stage"] = min(solver.get("max_steps_per_stage", MAX_STEPS), MAX_STEPS)
+    spec["solver"] = solver
+    return spec
+
+
+@schemathesis.hook
+def map_case(ctx, case):
+    if case.meta is None or case.meta.generation.mode != GenerationMode.POSITIVE:
+        return case
+    label = case.operation.label
+    if label == "POST /api/jobs":
+        case.body = _short(case.body)
+    elif label == "POST /api/sweeps" and isinstance(case.body, dict):
+        case.body = {**case.body, "base": _short(case.body.get("base", {}))}
+    elif label == "GET /api/predict" and case.query and str(case.query.get("refine")).lower() == "true":
+        case.query = {**case.query, "solver.max_steps_per_stage": MAX_STEPS}
+    return case
