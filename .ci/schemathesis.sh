@@ -29,11 +29,15 @@ trap cleanup EXIT
 token=$(od -An -N16 -tx1 /dev/urandom | tr -d ' \n')
 # The server's limits; .ci/schemathesis_hooks.py reads the same variables to add them to the
 # schema schemathesis tests against. 13 stages is the default loading programme, which a
-# prediction always runs: with fewer, every prediction would be refused.
-export CLAYDEM_MAX_PARTICLES=20 CLAYDEM_MAX_STAGES=13 CLAYDEM_QUEUE_CAPACITY=8
+# prediction always runs: with fewer, every prediction would be refused; likewise 50 000 steps
+# per stage, the spec's default budget a prediction runs with (the DEM jobs themselves are
+# capped far lower by the hooks).
+export CLAYDEM_MAX_PARTICLES=20 CLAYDEM_MAX_STAGES=13 CLAYDEM_MAX_STEPS_PER_STAGE=50000
+export CLAYDEM_QUEUE_CAPACITY=8
 CLAYDEM_TOKEN=$token RUST_LOG=warn target/release/claydem serve --addr 127.0.0.1:0 \
   --db "$work/claydem.db" --workers 1 --job-threads 1 --queue-capacity "$CLAYDEM_QUEUE_CAPACITY" \
-  --max-particles "$CLAYDEM_MAX_PARTICLES" --max-stages "$CLAYDEM_MAX_STAGES" 2>"$work/server.log" &
+  --max-particles "$CLAYDEM_MAX_PARTICLES" --max-stages "$CLAYDEM_MAX_STAGES" \
+  --max-steps-per-stage "$CLAYDEM_MAX_STEPS_PER_STAGE" 2>"$work/server.log" &
 server=$!
 url=
 for _ in $(seq 100); do

@@ -1,8 +1,9 @@
 """schemathesis hooks of .ci/schemathesis.sh (loaded through .ci/schemathesis.toml).
 
 api/openapi.yaml is the contract of every claydem server; the one the script starts also has
-its own limits (`--max-particles`, `--max-stages`, `--queue-capacity`), which a static document
-cannot state. Two hooks bring them in, read from the same environment variables as the server:
+its own limits (`--max-particles`, `--max-stages`, `--max-steps-per-stage`, `--queue-capacity`),
+which a static document cannot state. Two hooks bring them in, read from the same environment
+variables as the server:
 
 * `before_load_schema` adds this server's limits to the schema schemathesis loads, as far as
   JSON Schema can state them, and never stricter than the server: a body invalid for the
@@ -11,9 +12,10 @@ cannot state. Two hooks bring them in, read from the same environment variables 
   answers 422 to a positive case over it (JSON Schema cannot add two lengths without one
   branch per split, which multiplies the cases of the coverage phase).
 * `map_case` keeps the DEM jobs of positive cases short: it caps `solver.max_steps_per_stage`
-  (the contract allows up to 1e9 steps per stage, and a stage of 50 000 steps, the default,
-  takes seconds even on 20 plates), so the single worker drains the queue during the run
-  instead of spending it on one job. Theory jobs and negative cases are left as generated.
+  (the contract allows up to 1e9 steps per stage, the server up to `--max-steps-per-stage`,
+  and a stage of 50 000 steps, the default, takes seconds even on 20 plates), so the single
+  worker drains the queue during the run instead of spending it on one job. Theory jobs and
+  negative cases are left as generated.
 """
 
 import os
@@ -23,14 +25,16 @@ from schemathesis import GenerationMode
 
 MAX_PARTICLES = int(os.environ["CLAYDEM_MAX_PARTICLES"])
 MAX_STAGES = int(os.environ["CLAYDEM_MAX_STAGES"])
+MAX_STEPS_PER_STAGE = int(os.environ["CLAYDEM_MAX_STEPS_PER_STAGE"])
 QUEUE_CAPACITY = int(os.environ["CLAYDEM_QUEUE_CAPACITY"])
 # Step budget of a stage in the positive DEM jobs this run submits.
-MAX_STEPS = int(os.environ.get("SCHEMATHESIS_MAX_STEPS_PER_STAGE", "20"))
+MAX_STEPS = min(int(os.environ.get("SCHEMATHESIS_MAX_STEPS_PER_STAGE", "20")), MAX_STEPS_PER_STAGE)
 
 # The spec's defaults (src/dem/spec.rs) that the limits apply to when a field is absent.
 DEFAULT_PARTICLES = 200
 DEFAULT_LOADING_STAGES = 8
 DEFAULT_UNLOADING_STAGES = 5
+DEFAULT_STEPS_PER_STAGE = 50_000
 
 
 @schemathesis.hook
@@ -56,12 +60,24 @@ def before_load_schema(ctx, raw_schema):
     loading["unloading_kpa"]["maxItems"] = min(loading["unloading_kpa"]["maxItems"], MAX_STAGES - 1)
     if DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES > MAX_STAGES:
         spec.setdefault("required", []).append("loading")
+    # At most MAX_STEPS_PER_STAGE steps per stage; when the default is over it, the field is
+    # required (and so the section holding it).
+    solver = spec["properties"]["solver"]
+    steps = solver["properties"]["max_steps_per_stage"]
+    steps["maximum"] = min(steps["maximum"], MAX_STEPS_PER_STAGE)
+    if DEFAULT_STEPS_PER_STAGE > MAX_STEPS_PER_STAGE:
+        solver.setdefault("required", []).append("max_steps_per_stage")
+        spec.setdefault("required", []).append("solver")
 
     # A sweep without a base runs `{}`, which the limits may refuse; and its runs, fractions ×
     # seeds, must fit the queue: one branch per largest number of fractions, over the seeds
     # that allow it (the first branch also holds a sweep without seeds, which runs one).
     sweep = schemas["SweepRequest"]
-    if DEFAULT_PARTICLES > MAX_PARTICLES or DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES > MAX_STAGES:
+    if (
+        DEFAULT_PARTICLES > MAX_PARTICLES
+        or DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES > MAX_STAGES
+        or DEFAULT_STEPS_PER_STAGE > MAX_STEPS_PER_STAGE
+    ):
         sweep["required"].append("base")
     seeds_by_fractions = {}
     for n in range(1, min(sweep["properties"]["seeds"]["maximum"], QUEUE_CAPACITY) + 1):
@@ -77,7 +93,9 @@ def before_load_schema(ctx, raw_schema):
         for fractions, seeds in seeds_by_fractions.items()
     ]
 
-    # A prediction's spec is checked against the same limits (its stages are the default 13).
+    # A prediction's spec is checked against the same limits (its stages are the default 13,
+    # its step budget the default 50 000 unless `solver.max_steps_per_stage` is given, which
+    # the document lists no parameter for).
     predict = raw_schema["paths"]["/api/predict"]["get"]
     for parameter in predict["parameters"]:
         if parameter["name"] == "particles":
@@ -87,6 +105,10 @@ def before_load_schema(ctx, raw_schema):
                 parameter["required"] = True
     assert DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES <= MAX_STAGES, (
         "with fewer than 13 stages allowed no prediction is ever answered: raise --max-stages"
+    )
+    assert DEFAULT_STEPS_PER_STAGE <= MAX_STEPS_PER_STAGE, (
+        "with fewer than 50 000 steps per stage allowed a prediction as the document describes it "
+        "is refused: raise --max-steps-per-stage"
     )
 
 

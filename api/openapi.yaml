@@ -37,8 +37,8 @@ paths:
       summary: Submit a job spec.
       description: |
         The spec is validated (defaults filled in for absent fields; `{}` is valid) and checked
-        against the server's limits (`max_particles`, `max_stages`: 422 naming the field and
-        the `limit`). A spec whose canonical form equals that of a job that already succeeded
+        against the server's limits (`max_particles`, `max_stages`, `max_steps_per_stage`: 422
+        naming the field and the `limit`). A spec whose canonical form equals that of a job that already succeeded
         returns that job with 200 and no recomputation; otherwise a new job is queued (201), or
         503 when the queue is full.
       requestBody:
@@ -342,7 +342,8 @@ paths:
         422 naming the parameter in `field`. The spec is checked against the server's limits
         whether or not it is refined: `particles` (default 200) at most `max_particles`, and
         its stages, the default programme's 13 (a query parameter cannot give a list), at most
-        `max_stages`.
+        `max_stages`, and `solver.max_steps_per_stage` (default 50000) at most
+        `max_steps_per_stage`.
       parameters:
         - { name: montmorillonite_fraction, in: query, required: true, schema: { type: number, minimum: 0, maximum: 1 } }
         - { name: concentration_mol_per_l, in: query, schema: { type: number, minimum: 1.0e-7, maximum: 1 } }
@@ -482,7 +483,7 @@ components:
           description: JSON pointer into the spec (`""` for the whole document) or the name of the query parameter or header.
         limit:
           type: string
-          enum: [max_particles, max_stages]
+          enum: [max_particles, max_stages, max_steps_per_stage]
           description: The server limit that was exceeded.
     Status:
       type: string
@@ -845,7 +846,8 @@ components:
         beyond them the server checks what a schema cannot say (422 naming the field): loading
         stages strictly increasing, unloading stages strictly decreasing below the last loading
         stage, a mineral's derived default thickness in range, and its own limits on
-        `sample.particles` (`max_particles`) and the number of stages (`max_stages`).
+        `sample.particles` (`max_particles`), the number of stages (`max_stages`) and
+        `solver.max_steps_per_stage` (`max_steps_per_stage`).
       additionalProperties: false
       properties:
         name: { type: string, maxLength: 200 }
@@ -907,7 +909,7 @@ components:
             scheme: { enum: [fire, cundall], description: 'Relaxation scheme; default cundall.' }
             damping: { type: number, minimum: 0, maximum: 0.99 }
             tolerance: { type: number, minimum: 1.0e-9, maximum: 0.5 }
-            max_steps_per_stage: { type: integer, minimum: 1, maximum: 1000000000 }
+            max_steps_per_stage: { type: integer, minimum: 1, maximum: 1000000000, description: 'Step budget of each stage (default 50000); at most the server''s `max_steps_per_stage` (`claydem serve --max-steps-per-stage`, default 200000), else 422 with `limit`.' }
             time_step_factor: { type: [number, 'null'], minimum: 1.0e-3, maximum: 1, description: 'Fraction of the critical step; absent or null, the scheme''s own (0.35 cundall, 0.2 fire).' }
             strips_per_face: { type: [integer, 'null'], minimum: 1, maximum: 1000 }
             friction_coefficient: { type: number, minimum: 0, maximum: 10 }

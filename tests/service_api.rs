@@ -126,6 +126,7 @@ async fn bad_requests_get_the_documented_statuses() {
         c.runner = slow_runner();
         c.limits.max_particles = 500;
         c.limits.max_stages = 13;
+        c.limits.max_steps_per_stage = 100_000;
     })
     .await;
     let raw = |ct: &'static str, body: &str| Some((ct, body.as_bytes().to_vec()));
@@ -194,6 +195,47 @@ async fn bad_requests_get_the_documented_statuses() {
         .await;
     assert_eq!(r.status, 422);
     assert_eq!(r.json["limit"], "max_stages");
+    // The step budget: over the limit refused wherever a spec is submitted (job, sweep base,
+    // prediction), naming the field, the limit and the flag; at the limit accepted.
+    let over = json!({"model": "theory", "solver": {"max_steps_per_stage": 100_001}});
+    let r = t.post("/api/jobs", &[], &over).await;
+    assert_eq!(r.status, 422, "{}", r.text);
+    assert_eq!(r.json["limit"], "max_steps_per_stage");
+    assert_eq!(r.json["field"], "/solver/max_steps_per_stage");
+    let error = r.json["error"].as_str().unwrap();
+    assert!(
+        error.contains("solver.max_steps_per_stage = 100001")
+            && error.contains("max_steps_per_stage = 100000")
+            && error.contains("--max-steps-per-stage"),
+        "{error}"
+    );
+    let r = t
+        .post(
+            "/api/sweeps",
+            &[],
+            &json!({"base": over, "montmorillonite_fractions": [0.5]}),
+        )
+        .await;
+    assert_eq!(r.status, 422, "{}", r.text);
+    assert_eq!(r.json["limit"], "max_steps_per_stage");
+    assert_eq!(r.json["field"], "/base/solver/max_steps_per_stage");
+    let r = t
+        .get(
+            "/api/predict?montmorillonite_fraction=0.5&particles=50&refine=true&solver.max_steps_per_stage=100001",
+            &[],
+        )
+        .await;
+    assert_eq!(r.status, 422, "{}", r.text);
+    assert_eq!(r.json["limit"], "max_steps_per_stage");
+    assert_eq!(r.json["field"], "solver.max_steps_per_stage");
+    let r = t
+        .post(
+            "/api/jobs",
+            &[],
+            &json!({"model": "theory", "solver": {"max_steps_per_stage": 100_000}}),
+        )
+        .await;
+    assert_eq!(r.status, 201, "{}", r.text);
 
     let nobody = "5b0c7d1e-0000-4000-8000-000000000000";
     for path in [

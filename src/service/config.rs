@@ -23,6 +23,8 @@ pub struct Limits {
     pub max_particles: u32,
     /// Largest number of stages, loading plus unloading.
     pub max_stages: usize,
+    /// Largest `solver.max_steps_per_stage`, the step budget of each stage.
+    pub max_steps_per_stage: u64,
 }
 
 impl Default for Limits {
@@ -30,6 +32,10 @@ impl Default for Limits {
         Self {
             max_particles: 5000,
             max_stages: 64,
+            // 4 × the spec's default budget (50 000): room for runs that need more steps to
+            // converge, while one job of the largest sample and programme allowed stays
+            // bounded (the schema alone admits 1e9 steps a stage, days of one worker).
+            max_steps_per_stage: 200_000,
         }
     }
 }
@@ -132,6 +138,10 @@ pub struct ServeArgs {
     /// Largest number of stages (loading + unloading) a submitted spec may ask for.
     #[arg(long, env = "CLAYDEM_MAX_STAGES", default_value_t = Limits::default().max_stages)]
     pub max_stages: usize,
+    /// Largest `solver.max_steps_per_stage` (the step budget of each stage) a submitted spec may
+    /// ask for; the default is 4 × the spec's own default budget of 50 000.
+    #[arg(long, env = "CLAYDEM_MAX_STEPS_PER_STAGE", default_value_t = Limits::default().max_steps_per_stage)]
+    pub max_steps_per_stage: u64,
 }
 
 impl ServeArgs {
@@ -147,6 +157,7 @@ impl ServeArgs {
         c.limits = Limits {
             max_particles: self.max_particles,
             max_stages: self.max_stages,
+            max_steps_per_stage: self.max_steps_per_stage,
         };
         c
     }

@@ -15,7 +15,8 @@ pub struct ApiError {
     pub error: String,
     /// JSON pointer into the request (spec errors) or the query parameter name.
     pub field: Option<String>,
-    /// Name of the server limit that was exceeded (`max_particles`, `max_stages`).
+    /// Name of the server limit that was exceeded (`max_particles`, `max_stages`,
+    /// `max_steps_per_stage`).
     pub limit: Option<String>,
     /// Seconds for a `Retry-After` header (queue full).
     pub retry_after: Option<u64>,

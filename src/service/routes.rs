@@ -182,6 +182,17 @@ pub(super) fn check_limits(state: &AppState, spec: &JobSpec) -> ApiResult<()> {
             "/loading",
         ));
     }
+    if spec.solver.max_steps_per_stage > l.max_steps_per_stage {
+        return Err(ApiError::limit(
+            "max_steps_per_stage",
+            format!(
+                "solver.max_steps_per_stage = {} exceeds this server's limit \
+                 max_steps_per_stage = {} (claydem serve --max-steps-per-stage)",
+                spec.solver.max_steps_per_stage, l.max_steps_per_stage
+            ),
+            "/solver/max_steps_per_stage",
+        ));
+    }
     Ok(())
 }
 
