@@ -41,15 +41,19 @@ DEFAULT_STEPS_PER_STAGE = 50_000
 def before_load_schema(ctx, raw_schema):
     schemas = raw_schema["components"]["schemas"]
 
-    # At most MAX_PARTICLES plates; when the default is over it, the field is required (and so
-    # the section holding it).
     spec = schemas["JobSpec"]
-    sample = spec["properties"]["sample"]
-    particles = sample["properties"]["particles"]
-    particles["maximum"] = min(particles["maximum"], MAX_PARTICLES)
-    if DEFAULT_PARTICLES > MAX_PARTICLES:
-        sample.setdefault("required", []).append("particles")
-        spec.setdefault("required", []).append("sample")
+
+    def cap(section, field, limit, default):
+        """At most `limit` in spec.section.field; when the field's default is over it, the field
+        is required (and so the section holding it)."""
+        holder = spec["properties"][section]
+        prop = holder["properties"][field]
+        prop["maximum"] = min(prop["maximum"], limit)
+        if default > limit:
+            holder.setdefault("required", []).append(field)
+            spec.setdefault("required", []).append(section)
+
+    cap("sample", "particles", MAX_PARTICLES, DEFAULT_PARTICLES)
     # At most MAX_STAGES stages in all, loading + unloading, an absent list counting as its
     # default: each list alone is at most that (there is at least one loading stage), and the
     # whole loading section is required when the default programme is over it. The sum itself
@@ -60,14 +64,7 @@ def before_load_schema(ctx, raw_schema):
     loading["unloading_kpa"]["maxItems"] = min(loading["unloading_kpa"]["maxItems"], MAX_STAGES - 1)
     if DEFAULT_LOADING_STAGES + DEFAULT_UNLOADING_STAGES > MAX_STAGES:
         spec.setdefault("required", []).append("loading")
-    # At most MAX_STEPS_PER_STAGE steps per stage; when the default is over it, the field is
-    # required (and so the section holding it).
-    solver = spec["properties"]["solver"]
-    steps = solver["properties"]["max_steps_per_stage"]
-    steps["maximum"] = min(steps["maximum"], MAX_STEPS_PER_STAGE)
-    if DEFAULT_STEPS_PER_STAGE > MAX_STEPS_PER_STAGE:
-        solver.setdefault("required", []).append("max_steps_per_stage")
-        spec.setdefault("required", []).append("solver")
+    cap("solver", "max_steps_per_stage", MAX_STEPS_PER_STAGE, DEFAULT_STEPS_PER_STAGE)
 
     # A sweep without a base runs `{}`, which the limits may refuse; and its runs, fractions ×
     # seeds, must fit the queue: one branch per largest number of fractions, over the seeds
