@@ -25,6 +25,13 @@ impl SpecError {
     }
 }
 
+/// `v` as a non-negative integer when it has no fractional part and fits a u64 (JSON Schema's
+/// `integer` counts 3.0 as 3).
+pub fn whole_number(v: f64) -> Option<u64> {
+    // 2^64 is the first float past u64::MAX.
+    (v.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(&v)).then_some(v as u64)
+}
+
 /// The integer fields read a JSON number as JSON Schema's `integer` does (api/openapi.yaml): any
 /// number without a fractional part, so `3.0` is the integer 3 as much as `3` is; `2.5`, a
 /// negative number or one past the field's type is refused like any other invalid value.
@@ -52,12 +59,9 @@ mod whole {
                         .map_err(|_| E::invalid_value(Unexpected::Signed(v), &self))
                 }
                 fn visit_f64<E: Error>(self, v: f64) -> Result<Whole, E> {
-                    // 2^64 is the first float past u64::MAX.
-                    if v.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(&v) {
-                        Ok(Whole(v as u64))
-                    } else {
-                        Err(E::invalid_value(Unexpected::Float(v), &self))
-                    }
+                    super::whole_number(v)
+                        .map(Whole)
+                        .ok_or_else(|| E::invalid_value(Unexpected::Float(v), &self))
                 }
             }
             d.deserialize_any(V)

@@ -67,11 +67,8 @@ pub fn member_specs(base: &JobSpec, fractions: &[f64], seeds: u64) -> Vec<JobSpe
 /// A JSON number as JSON Schema's `integer` reads it: without a fractional part, `3.0` as
 /// much as `3`.
 fn whole(v: &Value) -> Option<u64> {
-    v.as_u64().or_else(|| {
-        v.as_f64()
-            .filter(|f| f.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(f))
-            .map(|f| f as u64)
-    })
+    v.as_u64()
+        .or_else(|| v.as_f64().and_then(crate::dem::spec::whole_number))
 }
 
 /// A validated sweep request.
