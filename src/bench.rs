@@ -6,7 +6,7 @@ pub mod speed_error;
 use std::time::Instant;
 
 use crate::dem::oedometer::Scene;
-use crate::dem::spec::{JobSpec, Model, Scheme};
+use crate::dem::spec::{JobSpec, Model, Scheme, StripRule};
 
 /// One measured row.
 #[derive(Debug, Clone, Copy)]
@@ -23,7 +23,7 @@ pub struct Row {
 }
 
 /// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`
-/// under `scheme` (at that scheme's default time-step factor), after the first step (which
+/// under `scheme` (at that scheme's default time-step factor) and the strip rule `rule`, after the first step (which
 /// builds the neighbour list) and `warmup` more, none of them timed. Without a warm-up the
 /// steps are those of the loose placement falling into its first stage, when plates move by the
 /// displacement cap and the list is rebuilt every few steps; a stage spends most of its steps
@@ -34,6 +34,7 @@ pub fn throughput(
     steps: u64,
     warmup: u64,
     scheme: Scheme,
+    rule: StripRule,
 ) -> Result<Row, String> {
     let mut spec = JobSpec {
         model: Model::Dem,
@@ -41,6 +42,7 @@ pub fn throughput(
     };
     spec.sample.particles = particles;
     spec.solver.scheme = scheme;
+    spec.solver.strip_rule = rule;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -92,16 +94,18 @@ pub fn report(
     steps: u64,
     warmup: u64,
     scheme: Scheme,
+    rule: StripRule,
 ) -> Result<String, String> {
     let name = format!("{scheme:?}").to_lowercase();
+    let rule_name = format!("{rule:?}").to_lowercase();
     let mut out = format!(
-        "Relaxation scheme: {name}; {steps} steps timed after 1 + {warmup} untimed.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+        "Relaxation scheme: {name}; strip rule: {rule_name}; {steps} steps timed after 1 + {warmup} untimed.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();
     for &p in particle_counts {
-        let r1 = throughput(p, 1, steps, warmup, scheme)?;
-        let r2 = throughput(p, 2, steps, warmup, scheme)?;
+        let r1 = throughput(p, 1, steps, warmup, scheme, rule)?;
+        let r2 = throughput(p, 2, steps, warmup, scheme, rule)?;
         for r in [r1, r2] {
             out.push_str(&format!(
                 "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} |\n",

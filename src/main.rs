@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::{Parser, Subcommand};
 
-use claydem::dem::spec::Scheme;
+use claydem::dem::spec::{Scheme, SolverSpec, StripRule};
 use claydem::dem::{self, JobSpec, Model};
 
 #[derive(Parser)]
@@ -66,6 +66,9 @@ struct BenchArgs {
     /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
     #[arg(long, value_enum, conflicts_with = "speed_error")]
     scheme: Option<SchemeArg>,
+    /// Strip rule of the throughput runs (default: the spec default).
+    #[arg(long, value_enum, conflicts_with = "speed_error")]
+    strip_rule: Option<StripRuleArg>,
     /// Run the speed-against-error ladder (issue #7) instead of the throughput table.
     #[arg(long)]
     speed_error: bool,
@@ -150,6 +153,21 @@ impl From<SchemeArg> for Scheme {
         match s {
             SchemeArg::Cundall => Scheme::Cundall,
             SchemeArg::Fire => Scheme::Fire,
+        }
+    }
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum StripRuleArg {
+    Ray,
+    Conservative,
+}
+
+impl From<StripRuleArg> for StripRule {
+    fn from(r: StripRuleArg) -> StripRule {
+        match r {
+            StripRuleArg::Ray => StripRule::Ray,
+            StripRuleArg::Conservative => StripRule::Conservative,
         }
     }
 }
@@ -399,7 +417,10 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
 fn bench(a: BenchArgs) -> Result<(), String> {
     if !a.speed_error {
         let scheme = a.scheme.map_or_else(Scheme::default, Scheme::from);
-        return claydem::bench::report(&a.particles, a.steps, a.warmup, scheme)
+        let rule = a
+            .strip_rule
+            .map_or_else(|| SolverSpec::default().strip_rule, StripRule::from);
+        return claydem::bench::report(&a.particles, a.steps, a.warmup, scheme, rule)
             .map(|t| println!("{t}"));
     }
     if a.seeds == 0 {
