@@ -35,6 +35,11 @@ enum Command {
         /// Print the spec's hash (the key the server caches and gathers results by) and exit.
         #[arg(long)]
         hash: bool,
+        /// Write every progress report (each 200 steps of a DEM stage, and each stage's end) to
+        /// this file as JSON lines: stage, step, void_ratio, unbalanced_ratio, fraction. The
+        /// convergence history of each stage, to see where its steps go.
+        #[arg(long, value_name = "FILE")]
+        trace: Option<PathBuf>,
     },
     /// Serve the HTTP API and the status page (see api/openapi.yaml).
     Serve(claydem::service::ServeArgs),
@@ -189,7 +194,13 @@ fn read_spec(path: &PathBuf) -> Result<JobSpec, String> {
     JobSpec::parse(&text).map_err(|e| format!("invalid spec: {e}"))
 }
 
-fn run(spec: PathBuf, model: Option<ModelArg>, quiet: bool, hash: bool) -> Result<(), String> {
+fn run(
+    spec: PathBuf,
+    model: Option<ModelArg>,
+    quiet: bool,
+    hash: bool,
+    trace: Option<PathBuf>,
+) -> Result<(), String> {
     let mut spec = read_spec(&spec)?;
     if let Some(m) = model {
         spec.model = match m {
@@ -214,8 +225,24 @@ fn run(spec: PathBuf, model: Option<ModelArg>, quiet: bool, hash: bool) -> Resul
         );
         b
     };
+    let mut trace = trace
+        .map(|path| {
+            std::fs::File::create(&path)
+                .map(std::io::BufWriter::new)
+                .map_err(|e| format!("--trace {}: {e}", path.display()))
+        })
+        .transpose()?;
+    let mut trace_error = None;
     let cancel = AtomicBool::new(false);
     let mut on_progress = |p: &dem::Progress| {
+        if let Some(w) = trace.as_mut() {
+            let line = serde_json::to_writer(&mut *w, p)
+                .map_err(|e| e.to_string())
+                .and_then(|()| std::io::Write::write_all(w, b"\n").map_err(|e| e.to_string()));
+            if let Err(e) = line {
+                trace_error.get_or_insert(e);
+            }
+        }
         bar.set_position((p.fraction * 1000.0) as u64);
         bar.set_message(format!(
             "stage {}/{} step {} e={:.4} ratio={:.1e}",
@@ -228,6 +255,12 @@ fn run(spec: PathBuf, model: Option<ModelArg>, quiet: bool, hash: bool) -> Resul
     };
     let result = dem::run(&spec, &mut on_progress, &cancel).map_err(|e| e.to_string())?;
     bar.finish_and_clear();
+    if let Some(mut w) = trace {
+        std::io::Write::flush(&mut w).map_err(|e| format!("--trace: {e}"))?;
+    }
+    if let Some(e) = trace_error {
+        return Err(format!("--trace: {e}"));
+    }
     println!(
         "{}",
         serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?
@@ -451,7 +484,8 @@ fn main() -> ExitCode {
             model,
             quiet,
             hash,
-        } => run(spec, model, quiet, hash),
+            trace,
+        } => run(spec, model, quiet, hash, trace),
         Command::Serve(args) => serve(args),
         Command::Predict(args) => predict(args),
         Command::Sweep(args) => sweep(args),

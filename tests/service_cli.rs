@@ -335,3 +335,63 @@ fn run_hash_is_the_canonical_spec_hash_and_ignores_the_name() {
     assert_eq!(implicit, explicit);
     assert_ne!(implicit, other);
 }
+
+/// `claydem run --trace FILE` writes the run's progress reports as JSON lines: every stage
+/// appears, in order, its steps rising within it up to the steps the result reports for it.
+#[test]
+fn run_trace_writes_each_stages_convergence_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.json");
+    std::fs::write(
+        &spec,
+        r#"{"model": "dem", "mixture": {"montmorillonite_fraction": 0}, "sample": {"particles": 4},
+            "loading": {"stages_kpa": [20, 100], "unloading_kpa": [50]},
+            "solver": {"max_steps_per_stage": 1000}}"#,
+    )
+    .unwrap();
+    let trace = dir.path().join("trace.jsonl");
+    let out = Command::new(BIN)
+        .args(["run", "--quiet", "--trace"])
+        .arg(&trace)
+        .arg(&spec)
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let result: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let curve = result["curve"].as_array().unwrap();
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&trace)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    for (stage, point) in curve.iter().enumerate() {
+        let steps: Vec<u64> = lines
+            .iter()
+            .filter(|l| l["stage"] == stage)
+            .map(|l| l["step"].as_u64().unwrap())
+            .collect();
+        assert!(!steps.is_empty(), "stage {stage} missing from the trace");
+        assert!(
+            steps.windows(2).all(|w| w[0] <= w[1]),
+            "stage {stage}: {steps:?}"
+        );
+        assert_eq!(
+            steps.last().copied(),
+            point["steps"].as_u64(),
+            "stage {stage}"
+        );
+    }
+    let stages: Vec<u64> = lines.iter().map(|l| l["stage"].as_u64().unwrap()).collect();
+    assert!(stages.windows(2).all(|w| w[0] <= w[1]), "{stages:?}");
+    assert!(lines
+        .iter()
+        .all(|l| l["void_ratio"].as_f64().unwrap().is_finite()));
+    let bad = Command::new(BIN)
+        .args(["run", "--quiet", "--trace"])
+        .arg(dir.path().join("no/such/dir/trace.jsonl"))
+        .arg(&spec)
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--trace"));
+}
