@@ -530,6 +530,52 @@ fn a_released_parallel_stack_keeps_its_energy() {
 /// their faces ending over each other (the cover forces), at 85.5° where rays graze a face
 /// (the taper), a tilted plate over the bottom platen (the image's torque), and two plates
 /// whose ends lie in each other's fringe (the ramps of ψ).
+/// Net work of the strip forces on plate 0 as it slides along its axis, through 500 nm, past
+/// plate 1 lying 8 nm above and tilted by 0.05 rad, from out of reach on one side to out of
+/// reach on the other (midpoint rule, 4000 positions), J/m, with the largest force seen (N/m).
+fn work_sliding_past_a_tilted_plate(conservative: bool) -> (f64, f64) {
+    let (b0, cell, tables, mut ff) = two_plates(0.05, V2::new(0.0, 8e-9));
+    ff.conservative = conservative;
+    ff.k_n = 0.0;
+    ff.k_s = 0.0;
+    let (x0, x1, n) = (-250e-9, 250e-9, 4000);
+    let dx = (x1 - x0) / n as f64;
+    let (mut work, mut f_max) = (0.0, 0.0f64);
+    for k in 0..n {
+        let mut b = b0.clone();
+        b.pos[0].x += x0 + (k as f64 + 0.5) * dx;
+        let mut inter = Interactions::default();
+        inter.update(&b, &cell, &ff);
+        let mut f = Forces::default();
+        f.compute(&b, &[], &cell, &tables, &ff, &mut inter);
+        work += f.force[0].x * dx;
+        f_max = f_max.max(f.force[0].norm());
+    }
+    (work, f_max)
+}
+
+/// The energy is the same at both ends of the path (no interaction), so conservative forces do
+/// no net work along it: the closed form is 0. The conservative rule's come to −7.8e-17 J/m,
+/// the ray rule's to 2.6e-10 J/m (session 26; the largest force is 5.1e-2 N/m): a sideways
+/// push of 5.1e-4 N/m on average over the path, which is how floating
+/// plates under the ray rule slide across the periodic cell without end (README, "The two
+/// strip rules"). Held to 1e-4 of the largest force times the path.
+#[test]
+fn conservative_strip_forces_do_no_net_work_on_a_plate_sliding_past_a_tilted_one() {
+    let (work, f_max) = work_sliding_past_a_tilted_plate(true);
+    assert!(f_max > 1e-3, "the plates interact: {f_max} N/m");
+    let bound = 1e-4 * f_max * 500e-9;
+    assert!(
+        work.abs() < bound,
+        "net work {work} J/m against a bound of {bound}"
+    );
+    let (ray_work, _) = work_sliding_past_a_tilted_plate(false);
+    assert!(
+        ray_work.abs() > 10.0 * bound,
+        "the ray rule's net work {ray_work} J/m: the test would not see a drive"
+    );
+}
+
 #[test]
 fn conservative_strip_forces_are_the_energy_gradient() {
     let t = Materials::from_spec(&JobSpec::default())
