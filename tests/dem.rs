@@ -525,11 +525,6 @@ fn a_released_parallel_stack_keeps_its_energy() {
     );
 }
 
-/// The conservative strip rule is the gradient of the energy it reports: forces and torques
-/// against central differences of the potential, for two plates crossing at an angle with
-/// their faces ending over each other (the cover forces), at 85.5° where rays graze a face
-/// (the taper), a tilted plate over the bottom platen (the image's torque), and two plates
-/// whose ends lie in each other's fringe (the ramps of ψ).
 /// Net work of the strip forces on plate 0 as it slides along its axis, through 500 nm, past
 /// plate 1 lying 8 nm above and tilted by 0.05 rad, from out of reach on one side to out of
 /// reach on the other (midpoint rule, 4000 positions), J/m, with the largest force seen (N/m).
@@ -557,9 +552,9 @@ fn work_sliding_past_a_tilted_plate(conservative: bool) -> (f64, f64) {
 /// The energy is the same at both ends of the path (no interaction), so conservative forces do
 /// no net work along it: the closed form is 0. The conservative rule's come to −7.8e-17 J/m,
 /// the ray rule's to 2.6e-10 J/m (session 26; the largest force is 5.1e-2 N/m): a sideways
-/// push of 5.1e-4 N/m on average over the path, which is how floating
-/// plates under the ray rule slide across the periodic cell without end (README, "The two
-/// strip rules"). Held to 1e-4 of the largest force times the path.
+/// push of 5.1e-4 N/m on average over the path, which is how floating plates under the ray
+/// rule slide across the periodic cell without end (README, "The two strip rules"). Held to
+/// 1e-4 of the largest force times the path.
 #[test]
 fn conservative_strip_forces_do_no_net_work_on_a_plate_sliding_past_a_tilted_one() {
     let (work, f_max) = work_sliding_past_a_tilted_plate(true);
@@ -576,6 +571,11 @@ fn conservative_strip_forces_do_no_net_work_on_a_plate_sliding_past_a_tilted_one
     );
 }
 
+/// The conservative strip rule is the gradient of the energy it reports: forces and torques
+/// against central differences of the potential, for two plates crossing at an angle with
+/// their faces ending over each other (the cover forces), at 85.5° where rays graze a face
+/// (the taper), a tilted plate over the bottom platen (the image's torque), and two plates
+/// whose ends lie in each other's fringe (the ramps of ψ).
 #[test]
 fn conservative_strip_forces_are_the_energy_gradient() {
     let t = Materials::from_spec(&JobSpec::default())
