@@ -199,9 +199,7 @@ async fn bad_requests_get_the_documented_statuses() {
     // prediction), naming the field, the limit and the flag; at the limit accepted.
     let over = json!({"model": "theory", "solver": {"max_steps_per_stage": 100_001}});
     let r = t.post("/api/jobs", &[], &over).await;
-    assert_eq!(r.status, 422, "{}", r.text);
-    assert_eq!(r.json["limit"], "max_steps_per_stage");
-    assert_eq!(r.json["field"], "/solver/max_steps_per_stage");
+    refused_for_limit(&r, "max_steps_per_stage", "/solver/max_steps_per_stage");
     let error = r.json["error"].as_str().unwrap();
     assert!(
         error.contains("solver.max_steps_per_stage = 100001")
@@ -216,18 +214,18 @@ async fn bad_requests_get_the_documented_statuses() {
             &json!({"base": over, "montmorillonite_fractions": [0.5]}),
         )
         .await;
-    assert_eq!(r.status, 422, "{}", r.text);
-    assert_eq!(r.json["limit"], "max_steps_per_stage");
-    assert_eq!(r.json["field"], "/base/solver/max_steps_per_stage");
+    refused_for_limit(
+        &r,
+        "max_steps_per_stage",
+        "/base/solver/max_steps_per_stage",
+    );
     let r = t
         .get(
             "/api/predict?montmorillonite_fraction=0.5&particles=50&refine=true&solver.max_steps_per_stage=100001",
             &[],
         )
         .await;
-    assert_eq!(r.status, 422, "{}", r.text);
-    assert_eq!(r.json["limit"], "max_steps_per_stage");
-    assert_eq!(r.json["field"], "solver.max_steps_per_stage");
+    refused_for_limit(&r, "max_steps_per_stage", "solver.max_steps_per_stage");
     let r = t
         .post(
             "/api/jobs",
@@ -618,4 +616,11 @@ async fn the_documented_request_examples_are_valid_and_accepted() {
         }
     }
     assert!(seen >= 3, "{seen} examples");
+}
+
+/// `r` is a 422 for the server limit `limit`, naming the spec field `field`.
+fn refused_for_limit(r: &Resp, limit: &str, field: &str) {
+    assert_eq!(r.status, 422, "{}", r.text);
+    assert_eq!(r.json["limit"], limit, "{}", r.text);
+    assert_eq!(r.json["field"], field, "{}", r.text);
 }
