@@ -24,10 +24,10 @@ pub struct Row {
 
 /// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`
 /// under `scheme` (at that scheme's default time-step factor) and the strip rule `rule`, after
-/// the first step (which builds the neighbour list) and `warmup` more, none of them timed. Without a warm-up the
-/// steps are those of the loose placement falling into its first stage, when plates move by the
-/// displacement cap and the list is rebuilt every few steps; a stage spends most of its steps
-/// later, settling slowly.
+/// the first step (which builds the neighbour list) and `warmup` more, none of them timed.
+/// Without a warm-up the steps are those of the loose placement falling into its first stage,
+/// when plates move by the displacement cap and the list is rebuilt every few steps; a stage
+/// spends most of its steps later, settling slowly.
 pub fn throughput(
     particles: u32,
     threads: usize,
