@@ -166,6 +166,7 @@ impl From<SchemeArg> for Scheme {
 enum StripRuleArg {
     Ray,
     Conservative,
+    Hybrid,
 }
 
 impl From<StripRuleArg> for StripRule {
@@ -173,6 +174,7 @@ impl From<StripRuleArg> for StripRule {
         match r {
             StripRuleArg::Ray => StripRule::Ray,
             StripRuleArg::Conservative => StripRule::Conservative,
+            StripRuleArg::Hybrid => StripRule::Hybrid,
         }
     }
 }

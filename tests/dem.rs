@@ -754,27 +754,29 @@ fn random_kaolinite_fabrics_converge_at_every_stage() {
     }
 }
 
-/// Check 5 of issue #3 under the conservative strip rule, at 10 plates: random fabrics at
-/// montmorillonite fractions 0, 0.5 and 1, seeds 1–4, converge at every one of the 13 default
-/// stages; e falls on every loading stage and rises on every unloading stage; Cc rises with
-/// the fraction (mean over the seeds); and Cs ≤ Cc. Cs equals Cc where the plates end as a
-/// contact-free parallel stack, which is reversible like the theory's (pure montmorillonite
-/// seeds 2 and 3 do), so the check is ≤ (within the stages' convergence), not the strict
-/// inequality of the issue. Before the
-/// two nearest faces' orders were blended, pure montmorillonite seeds 2–4 each missed a
-/// stage (ratios 1.3e-2 and 2.1e-3 at 10 kPa, 4.8e-4 at the last unloading stage); under
-/// the ray rule seeds 1 and 4 miss 7 and 6 stages. At 30 plates neither rule converges every
-/// montmorillonite-bearing stage yet (README).
+/// Check 5 of issue #3 under the default (hybrid) strip rule, at 10 plates: random fabrics at
+/// montmorillonite fractions 0, 0.5 and 1, seeds 1–4, every other field at its default,
+/// converge at every one of the 13 default stages; e falls on every loading stage and rises on
+/// every unloading stage; Cc rises with the fraction (mean over the seeds); and Cs ≤ Cc. Cs
+/// equals Cc where the plates end as a contact-free parallel stack, which is reversible like
+/// the theory's (pure montmorillonite seeds 2 and 3 do), so the check is ≤ (within the stages'
+/// convergence), not the strict inequality of the issue. Under the ray rule alone seeds 1 and 4
+/// of pure montmorillonite miss 7 and 6 stages. At 30 plates the hybrid rule converges 99 of
+/// the 104 montmorillonite-bearing stages (README).
 #[test]
-fn ten_plate_random_fabrics_converge_at_every_stage_under_the_conservative_rule() {
-    use claydem::dem::spec::StripRule;
+fn ten_plate_random_fabrics_converge_at_every_stage() {
     let mut mean_cc = vec![];
+    let mut switched = 0;
     for fraction in [0.0, 0.5, 1.0] {
         let mut sum = 0.0;
         for seed in 1..=4 {
-            let mut spec = random_spec(fraction, 10, seed);
-            spec.solver.strip_rule = StripRule::Conservative;
+            let spec = random_spec(fraction, 10, seed);
             let r = run(&spec);
+            switched += r
+                .curve
+                .iter()
+                .filter(|p| p.conservative_from_step.is_some())
+                .count();
             let name = format!("fraction {fraction}, seed {seed}");
             assert_eq!(r.curve.len(), 13);
             for p in &r.curve {
@@ -802,6 +804,8 @@ fn ten_plate_random_fabrics_converge_at_every_stage_under_the_conservative_rule(
         mean_cc[0] < mean_cc[1] && mean_cc[1] < mean_cc[2],
         "mean Cc at fractions 0, 0.5, 1: {mean_cc:?}"
     );
+    // The stages the ray rule alone does not settle are settled here by the switch.
+    assert!(switched > 0, "no stage switched to the conservative rule");
 }
 
 fn small_random(seed: u64) -> JobSpec {

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use crate::dem::spec::{JobSpec, Model, Scheme};
+use crate::dem::spec::{JobSpec, Model, Scheme, StripRule};
 use crate::dem::{self, JobResult};
 
 /// What to run.
@@ -175,7 +175,8 @@ pub fn base_spec(opts: &Options) -> JobSpec {
     s
 }
 
-/// The solver settings of a rung in words: tolerance, strips per face, time-step factor, scheme.
+/// The solver settings of a rung in words: tolerance, strips per face, time-step factor, scheme,
+/// strip rule.
 pub fn settings(s: &JobSpec) -> String {
     let strips = s
         .solver
@@ -188,9 +189,10 @@ pub fn settings(s: &JobSpec) -> String {
         Scheme::Fire => "FIRE",
     };
     format!(
-        "tol {:.0e}, {strips}, dt {}, {scheme}",
+        "tol {:.0e}, {strips}, dt {}, {scheme}, {} strip rule",
         s.solver.tolerance,
-        s.solver.time_step_factor()
+        s.solver.time_step_factor(),
+        s.solver.strip_rule.name()
     )
 }
 
@@ -260,6 +262,13 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
         s.solver.scheme = other;
         s.solver.time_step_factor = None;
     }));
+    for rule in StripRule::ALL {
+        if rule != base.solver.strip_rule {
+            rungs.push(with(format!("strip rule {}", rule.name()), &|s| {
+                s.solver.strip_rule = rule
+            }));
+        }
+    }
     rungs.push(with("theory model".into(), &|s| s.model = Model::Theory));
     rungs
 }
@@ -736,7 +745,7 @@ mod tests {
             ..Options::default()
         };
         let rungs = ladder(&opts);
-        assert_eq!(rungs.len(), 16);
+        assert_eq!(rungs.len(), 18);
         let reference = &rungs[0].spec;
         assert_eq!(reference.sample.particles, 160);
         assert_eq!(reference.solver.tolerance, 1e-5);
@@ -754,6 +763,18 @@ mod tests {
         assert!(base.name.contains(&settings(&base.spec)), "{}", base.name);
         let scheme = rungs.iter().find(|r| r.name.starts_with("scheme")).unwrap();
         assert_ne!(scheme.spec.solver.scheme, base.spec.solver.scheme);
+        // One rung for each strip rule the base does not run.
+        let mut rules: Vec<StripRule> = rungs
+            .iter()
+            .filter(|r| r.name.starts_with("strip rule"))
+            .map(|r| r.spec.solver.strip_rule)
+            .chain([base.spec.solver.strip_rule])
+            .collect();
+        rules.sort_by_key(|r| r.name());
+        assert_eq!(
+            rules,
+            [StripRule::Conservative, StripRule::Hybrid, StripRule::Ray]
+        );
         assert_eq!(rungs.last().unwrap().spec.model, Model::Theory);
         assert_eq!(seed_specs(&opts).len(), 2);
         // Time-step labels are short decimals, not the round-off of 1.5 × 0.35.

@@ -30,6 +30,38 @@ const OVERLAP_SLACK: f64 = 1.1;
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
 
+/// Window, in steps, over which a stage under [`StripRule::Hybrid`] must halve its best
+/// unbalanced ratio; a stage that does not is stalled, and finishes under the conservative
+/// rule. Most stages of the ray rule that converge halve their ratio every few hundred steps,
+/// and a stalled one holds its ratio for tens of thousands (docs/measurements.md, "Session 28").
+const STALL_STEPS: u64 = 2000;
+
+/// Watches a stage's unbalanced ratio for a stall: no halving of the best ratio over
+/// [`STALL_STEPS`].
+struct StallWatch {
+    best: f64,
+    since: u64,
+}
+
+impl StallWatch {
+    fn new() -> Self {
+        Self {
+            best: f64::INFINITY,
+            since: 0,
+        }
+    }
+
+    /// Take the ratio at step `step`; whether the stage has stalled.
+    fn stalled(&mut self, ratio: f64, step: u64) -> bool {
+        if ratio < 0.5 * self.best {
+            self.best = ratio;
+            self.since = step;
+            return false;
+        }
+        step - self.since >= STALL_STEPS
+    }
+}
+
 /// Net sideways travel of a plate over a stage, in cell widths, past which a stage that did not
 /// converge names it as a reason. No plate needs to cross the cell to reach a quasi-static
 /// equilibrium: one that has travelled farther is being carried along by a sustained drive,
@@ -288,6 +320,9 @@ pub fn run(
         let mut converged = false;
         let mut max_overlap: f64 = 0.0;
         let x_start: Vec<f64> = scene.bodies.pos.iter().map(|p| p.x).collect();
+        scene.ff.conservative = spec.solver.strip_rule == StripRule::Conservative;
+        let mut watch = (spec.solver.strip_rule == StripRule::Hybrid).then(StallWatch::new);
+        let mut conservative_from = None;
         while steps < budget {
             scene.step(Some(stress));
             steps += 1;
@@ -309,6 +344,11 @@ pub fn run(
                     )));
                 }
                 e_hist.push(e);
+                if watch.as_mut().is_some_and(|w| w.stalled(ratio, steps)) {
+                    scene.ff.conservative = true;
+                    conservative_from = Some(steps);
+                    watch = None;
+                }
                 let back = (E_WINDOW / CHECK_EVERY) as usize;
                 de = if e_hist.len() > back {
                     (e - e_hist[e_hist.len() - 1 - back]).abs()
@@ -382,6 +422,7 @@ pub fn run(
             mean_orientation_deg: scene.mean_orientation_deg(),
             coordination: scene.forces.partners.iter().map(|&p| p as f64).sum::<f64>() / n,
             collapsed: false,
+            conservative_from_step: conservative_from,
         });
         progress(&Progress {
             stage: si,
@@ -408,6 +449,24 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stall_is_a_best_ratio_not_halved_over_the_window() {
+        let mut w = StallWatch::new();
+        // Halving every 500 steps never stalls, however long it goes on.
+        let mut r = 1.0;
+        for k in 1..=20 {
+            r *= 0.45;
+            assert!(!w.stalled(r, 500 * k));
+        }
+        // Then a ratio that falls, but by less than half, stalls STALL_STEPS after the last
+        // halving and not before.
+        let last = 500 * 20;
+        for k in 1..=STALL_STEPS / 50 {
+            let stalled = w.stalled(r * (1.0 - 1e-3 * k as f64), last + 50 * k);
+            assert_eq!(stalled, 50 * k >= STALL_STEPS, "step {}", last + 50 * k);
+        }
+    }
 
     #[test]
     fn lateral_travel_is_the_largest_net_shift_in_cell_widths() {

@@ -43,6 +43,10 @@ pub struct StagePoint {
     /// The theory stack collapsed to contact (van der Waals beat the double layer).
     #[serde(default)]
     pub collapsed: bool,
+    /// Under `solver.strip_rule: "hybrid"`, the step from which the stage ran under the
+    /// conservative rule because it had stalled under the ray rule (absent when it did not).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conservative_from_step: Option<u64>,
 }
 
 /// A least-squares slope −Δe/Δlog10 σ' over a stress range.

@@ -133,7 +133,6 @@ pub enum LateralBoundary {
 pub enum StripRule {
     /// physics.md §5 (Anandarajah's approximate treatment): P Δs along each strip's ray, at
     /// the hit point. Not conservative once plates tilt.
-    #[default]
     Ray,
     /// The exact gradient of the strip energy ½W(h)Δs: normal to the face hit (P Δs / cos),
     /// the sideways force of a strip's cover changing where a face ends, the torque of a
@@ -144,11 +143,27 @@ pub enum StripRule {
     /// joints, the strip energy is interpolated linearly between strip centres, and hits whose
     /// ray starts inside the other plate fade out before the floor λ = −t/2.
     Conservative,
+    /// The ray rule, and the conservative rule for the rest of any stage whose unbalanced
+    /// ratio stops falling (it has not halved over a window of steps, `oedometer`): the ray
+    /// rule's cheaper steps where they settle, and where its net work keeps a stage from
+    /// settling, the exact gradient, under which that stage ends at an equilibrium of a
+    /// conserved energy. Each stage starts again on the ray rule. The default: it converges
+    /// more stages of random fabrics than either rule alone, in fewer steps (README).
+    #[default]
+    Hybrid,
 }
 
 impl StripRule {
-    fn is_ray(&self) -> bool {
-        *self == StripRule::Ray
+    /// Every rule, in the order the spec lists them.
+    pub const ALL: [StripRule; 3] = [StripRule::Ray, StripRule::Conservative, StripRule::Hybrid];
+
+    /// The spec's name of the rule.
+    pub fn name(self) -> &'static str {
+        match self {
+            StripRule::Ray => "ray",
+            StripRule::Conservative => "conservative",
+            StripRule::Hybrid => "hybrid",
+        }
     }
 }
 
@@ -331,9 +346,9 @@ pub struct SolverSpec {
     pub friction_coefficient: f64,
     /// Largest admissible overlap as a fraction of the thinner plate (sets k_n).
     pub max_overlap_ratio: f64,
-    /// How strip pressures become forces; left out of the canonical form at its default, so
-    /// the hashes of specs without it do not change.
-    #[serde(skip_serializing_if = "StripRule::is_ray")]
+    /// How strip pressures become forces. Always written out in the canonical form, so that a
+    /// spec that leaves it implicit does not share a cache key with results of an earlier
+    /// default.
     pub strip_rule: StripRule,
     /// Worker threads for force evaluation; `None` uses the ambient rayon pool.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -352,7 +367,7 @@ impl Default for SolverSpec {
             strips_per_face: None,
             friction_coefficient: 0.3,
             max_overlap_ratio: 0.02,
-            strip_rule: StripRule::Ray,
+            strip_rule: StripRule::Hybrid,
             threads: None,
         }
     }

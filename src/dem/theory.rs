@@ -185,6 +185,7 @@ pub fn run_with(spec: &JobSpec, materials: &Materials, tables: &PairTables) -> J
             mean_orientation_deg: 0.0,
             coordination: 2.0,
             collapsed: any_collapsed,
+            conservative_from_step: None,
         });
     }
     let (cc, cs) = indices_of(&curve);
