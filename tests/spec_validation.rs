@@ -98,6 +98,18 @@ fn canonical_form_ignores_explicit_defaults() {
         hash(r#"{"solver": {"scheme": "fire"}}"#),
         hash(r#"{"solver": {"scheme": "fire", "time_step_factor": 0.35}}"#)
     );
+    // The strip rule is written out, so the default's results never share a key with another
+    // rule's: not with the ray rule's, the default before the hybrid rule.
+    assert_eq!(
+        a.canonical_hash(),
+        hash(r#"{"solver": {"strip_rule": "hybrid"}}"#)
+    );
+    for other in ["ray", "conservative"] {
+        let spec = format!(r#"{{"solver": {{"strip_rule": "{other}"}}}}"#);
+        assert_ne!(a.canonical_hash(), hash(&spec), "{other}");
+    }
+    let written = serde_json::to_string(&a.canonical()).unwrap();
+    assert!(written.contains(r#""strip_rule":"hybrid""#), "{written}");
 }
 
 #[test]

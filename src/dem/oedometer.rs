@@ -32,9 +32,11 @@ const JOINT_TOL: f64 = 0.01;
 
 /// Window, in steps, over which a stage under [`StripRule::Hybrid`] must halve its best
 /// unbalanced ratio; a stage that does not is stalled, and finishes under the conservative
-/// rule. Most stages of the ray rule that converge halve their ratio every few hundred steps,
-/// and a stalled one holds its ratio for tens of thousands (docs/measurements.md, "Session 28").
-const STALL_STEPS: u64 = 2000;
+/// rule. A stalled ray stage holds its ratio for tens of thousands of steps. Of the two
+/// windows measured (docs/measurements.md, "Session 28"), 5000 converged more random-fabric
+/// stages than 2000 at 20 and 30 plates, with fewer of its steps under the costlier
+/// conservative rule.
+const STALL_STEPS: u64 = 5000;
 
 /// Watches a stage's unbalanced ratio for a stall: no halving of the best ratio over
 /// [`STALL_STEPS`].
