@@ -761,7 +761,7 @@ fn random_kaolinite_fabrics_converge_at_every_stage() {
 /// equals Cc where the plates end as a contact-free parallel stack, which is reversible like
 /// the theory's (pure montmorillonite seeds 2 and 3 do), so the check is ≤ (within the stages'
 /// convergence), not the strict inequality of the issue. Under the ray rule alone seeds 1 and 4
-/// of pure montmorillonite miss 7 and 6 stages. At 30 plates the hybrid rule converges 99 of
+/// of pure montmorillonite miss 7 and 6 stages. At 30 plates the hybrid rule converges 101 of
 /// the 104 montmorillonite-bearing stages (README).
 #[test]
 fn ten_plate_random_fabrics_converge_at_every_stage() {
