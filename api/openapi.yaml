@@ -752,7 +752,7 @@ components:
     IndexFit:
       type: object
       description: Least-squares slope −Δe/Δlog10 σ' over a stress range.
-      required: [value, from_kpa, to_kpa, r2, points]
+      required: [value, from_kpa, to_kpa, r2, points, unconverged_points]
       additionalProperties: false
       properties:
         value: { type: number }
@@ -760,6 +760,7 @@ components:
         to_kpa: { type: number }
         r2: { type: number }
         points: { type: integer, minimum: 0 }
+        unconverged_points: { type: integer, minimum: 0, description: 'How many of the fitted stages did not converge; a fit with any is an estimate from budget-bound states (the result''s warnings say so).' }
     StagePoint:
       type: object
       required: [stress_kpa, measured_stress_kpa, void_ratio, branch, converged, steps, unbalanced_ratio,

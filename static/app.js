@@ -354,6 +354,9 @@ function renderIndex(node, label, fit, what) {
   node.replaceChildren(
     h("strong", {}, `${label} = ${fit.value.toFixed(3)}`),
     ` over ${fmtNum(fit.from_kpa, 4)}–${fmtNum(fit.to_kpa, 4)} kPa, ${fit.points} points, R² = ${fit.r2.toFixed(4)}`,
+    fit.unconverged_points > 0
+      ? `; ${fit.unconverged_points} of them did not converge (an estimate)`
+      : "",
   );
 }
 

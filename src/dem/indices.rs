@@ -34,6 +34,7 @@ pub fn fit(points: &[(f64, f64)]) -> Option<IndexFit> {
         to_kpa: hi,
         r2,
         points: points.len(),
+        unconverged_points: 0,
     })
 }
 

@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::dynamics::{Bodies, Cell, ForceField, Forces, Integrator, Interactions};
 use super::mineral::MineralKind;
 use super::pairs::{self, Materials, PairTables};
-use super::result::{JobResult, Progress, RunError, StagePoint};
+use super::result::{IndexFit, JobResult, Progress, RunError, StagePoint};
 use super::sample::{self, Sample};
 use super::spec::{JobSpec, Model, StripRule};
 use super::theory;
@@ -279,6 +279,31 @@ impl Scene {
     }
 }
 
+/// What a user must know before trusting an index: that it fits stages which did not converge,
+/// and that its sign is one no equilibrated sample gives (e falling as the load is removed, or
+/// rising as it is added).
+fn index_warnings(name: &str, fit: Option<&IndexFit>) -> Vec<String> {
+    let Some(f) = fit else {
+        return Vec::new();
+    };
+    let mut w = Vec::new();
+    if f.unconverged_points > 0 {
+        w.push(format!(
+            "{name} fits {} stages ({} to {} kPa), {} of which did not converge: it is an estimate \
+             from budget-bound states; raise solver.max_steps_per_stage",
+            f.points, f.from_kpa, f.to_kpa, f.unconverged_points
+        ));
+    }
+    if f.value < 0.0 {
+        w.push(format!(
+            "{name} is negative ({:.3}): e moved against the load over {} to {} kPa, which an \
+             equilibrated sample does not do",
+            f.value, f.from_kpa, f.to_kpa
+        ));
+    }
+    w
+}
+
 /// Run the DEM oedometer test.
 pub fn run(
     spec: &JobSpec,
@@ -436,6 +461,8 @@ pub fn run(
         });
     }
     let (cc, cs) = theory::indices_of(&curve);
+    warnings.extend(index_warnings("Cc", cc.as_ref()));
+    warnings.extend(index_warnings("Cs", cs.as_ref()));
     Ok(JobResult {
         model: Model::Dem,
         curve,
@@ -483,5 +510,23 @@ mod tests {
         scene.bodies.pos[1].x -= 2.5 * w;
         scene.bodies.pos[2].x += 0.75 * w;
         assert!((scene.lateral_travel(&x0) - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_index_from_missed_stages_or_of_the_wrong_sign_is_flagged() {
+        let fit = |value, unconverged_points| IndexFit {
+            value,
+            from_kpa: 100.0,
+            to_kpa: 1600.0,
+            r2: 1.0,
+            points: 5,
+            unconverged_points,
+        };
+        assert!(index_warnings("Cc", None).is_empty());
+        assert!(index_warnings("Cc", Some(&fit(0.5, 0))).is_empty());
+        let w = index_warnings("Cs", Some(&fit(-0.7, 2)));
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w[0].starts_with("Cs fits 5 stages (100 to 1600 kPa), 2 of which"));
+        assert!(w[1].starts_with("Cs is negative (-0.700)"));
     }
 }

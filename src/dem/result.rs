@@ -49,6 +49,29 @@ pub struct StagePoint {
     pub conservative_from_step: Option<u64>,
 }
 
+impl StagePoint {
+    /// A point that an exact (not stepped) model reaches: converged, the measured stress the
+    /// target, no steps, no overlap, no orientation or coordination.
+    pub fn exact(stress_kpa: f64, void_ratio: f64, branch: Branch) -> Self {
+        Self {
+            stress_kpa,
+            measured_stress_kpa: stress_kpa,
+            void_ratio,
+            branch,
+            converged: true,
+            reason: None,
+            steps: 0,
+            unbalanced_ratio: 0.0,
+            max_overlap_ratio: 0.0,
+            final_overlap_ratio: 0.0,
+            mean_orientation_deg: 0.0,
+            coordination: 0.0,
+            collapsed: false,
+            conservative_from_step: None,
+        }
+    }
+}
+
 /// A least-squares slope −Δe/Δlog10 σ' over a stress range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IndexFit {
@@ -58,6 +81,10 @@ pub struct IndexFit {
     pub r2: f64,
     /// Number of points in the fit.
     pub points: usize,
+    /// How many of those points are stages that did not converge: a fit with any is an estimate
+    /// from budget-bound states, not from equilibria.
+    #[serde(default)]
+    pub unconverged_points: usize,
 }
 
 /// How many plates of each mineral the sample holds.

@@ -76,28 +76,48 @@ pub fn stages(spec: &JobSpec) -> Vec<(f64, Branch)> {
         .collect()
 }
 
-/// Least-squares indices of a finished curve.
+/// Least-squares indices of a finished curve, each with the count of its fitted stages that did
+/// not converge.
 pub fn indices_of(
     curve: &[StagePoint],
 ) -> (
     Option<super::result::IndexFit>,
     Option<super::result::IndexFit>,
 ) {
-    let load: Vec<(f64, f64)> = curve
+    let load: Vec<&StagePoint> = curve
         .iter()
         .filter(|p| p.branch == Branch::Loading)
-        .map(|p| (p.stress_kpa, p.void_ratio))
         .collect();
-    let unload: Vec<(f64, f64)> = curve
+    let unload: Vec<&StagePoint> = curve
         .iter()
         .filter(|p| p.branch == Branch::Unloading)
-        .map(|p| (p.stress_kpa, p.void_ratio))
         .collect();
-    let cc = compression_index(&load);
+    let xy = |ps: &[&StagePoint]| -> Vec<(f64, f64)> {
+        ps.iter().map(|p| (p.stress_kpa, p.void_ratio)).collect()
+    };
+    // The stages a fit spans: its points are a run of the branch, and a branch's stresses are
+    // strictly monotone, so the stress range picks them out.
+    let count = |fit: Option<super::result::IndexFit>, ps: &[&StagePoint]| {
+        fit.map(|mut f| {
+            f.unconverged_points = ps
+                .iter()
+                .filter(|p| p.stress_kpa >= f.from_kpa && p.stress_kpa <= f.to_kpa && !p.converged)
+                .count();
+            f
+        })
+    };
+    let cc = count(compression_index(&xy(&load)), &load);
     let cs = if unload.is_empty() {
         None
     } else {
-        swelling_index(load.last().copied(), &unload)
+        let peak: Vec<&StagePoint> = load.last().into_iter().copied().chain(unload).collect();
+        count(
+            swelling_index(
+                load.last().map(|p| (p.stress_kpa, p.void_ratio)),
+                &xy(&peak[1..]),
+            ),
+            &peak,
+        )
     };
     (cc, cs)
 }
@@ -172,20 +192,9 @@ pub fn run_with(spec: &JobSpec, materials: &Materials, tables: &PairTables) -> J
         }
         e /= wsum;
         curve.push(StagePoint {
-            stress_kpa,
-            measured_stress_kpa: stress_kpa,
-            void_ratio: e,
-            branch,
-            converged: true,
-            reason: None,
-            steps: 0,
-            unbalanced_ratio: 0.0,
-            max_overlap_ratio: 0.0,
-            final_overlap_ratio: 0.0,
-            mean_orientation_deg: 0.0,
             coordination: 2.0,
             collapsed: any_collapsed,
-            conservative_from_step: None,
+            ..StagePoint::exact(stress_kpa, e, branch)
         });
     }
     let (cc, cs) = indices_of(&curve);
@@ -276,5 +285,33 @@ mod tests {
         }
         assert!(m.cc.unwrap().value > mix.cc.unwrap().value);
         assert!(mix.cc.unwrap().value > k.cc.unwrap().value);
+    }
+
+    #[test]
+    fn a_fit_counts_the_stages_it_spans_that_did_not_converge() {
+        // A straight loading line (Cc = 1) whose 10 kPa seating missed, which the virgin-line
+        // fit spans, and an unloading branch (Cs = 0.2) whose 400 kPa stage missed, which the
+        // fit next to the peak spans too; its 50 kPa stage missed but lies outside that fit.
+        let point = |s: f64, e: f64, branch, converged| StagePoint {
+            converged,
+            ..StagePoint::exact(s, e, branch)
+        };
+        let mut curve = Vec::new();
+        for (i, s) in [10.0f64, 100.0, 1000.0].into_iter().enumerate() {
+            curve.push(point(s, 3.0 - s.log10(), Branch::Loading, i != 0));
+        }
+        for s in [400.0f64, 200.0, 100.0] {
+            let e = 0.0 + 0.2 * (1000.0f64 / s).log10();
+            curve.push(point(s, e, Branch::Unloading, s != 400.0));
+        }
+        // A kink below 100 kPa keeps 50 kPa out of the straight run next to the peak.
+        curve.push(point(50.0, 1.0, Branch::Unloading, false));
+        let (cc, cs) = indices_of(&curve);
+        let (cc, cs) = (cc.unwrap(), cs.unwrap());
+        assert!((cc.value - 1.0).abs() < 1e-12);
+        assert_eq!((cc.points, cc.unconverged_points), (3, 1));
+        assert!((cs.value - 0.2).abs() < 1e-12, "Cs {}", cs.value);
+        assert_eq!((cs.from_kpa, cs.to_kpa), (100.0, 1000.0));
+        assert_eq!((cs.points, cs.unconverged_points), (4, 1));
     }
 }
