@@ -27,8 +27,8 @@ enum Command {
     Run {
         spec: PathBuf,
         /// Override the spec's model.
-        #[arg(long, value_enum)]
-        model: Option<ModelArg>,
+        #[arg(long, value_parser = spec_enum(&Model::ALL, Model::name))]
+        model: Option<Model>,
         /// No progress bar on stderr.
         #[arg(long)]
         quiet: bool,
@@ -69,11 +69,11 @@ struct BenchArgs {
     #[arg(long, default_value_t = 0, conflicts_with = "speed_error")]
     warmup: u64,
     /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
-    #[arg(long, value_enum, conflicts_with = "speed_error")]
-    scheme: Option<SchemeArg>,
+    #[arg(long, value_parser = spec_enum(&Scheme::ALL, Scheme::name), conflicts_with = "speed_error")]
+    scheme: Option<Scheme>,
     /// Strip rule of the throughput runs (default: the spec default).
-    #[arg(long, value_enum, conflicts_with = "speed_error")]
-    strip_rule: Option<StripRuleArg>,
+    #[arg(long, value_parser = spec_enum(&StripRule::ALL, StripRule::name), conflicts_with = "speed_error")]
+    strip_rule: Option<StripRule>,
     /// Run the speed-against-error ladder (issue #7) instead of the throughput table.
     #[arg(long)]
     speed_error: bool,
@@ -147,42 +147,18 @@ struct SweepArgs {
     quiet: bool,
 }
 
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum SchemeArg {
-    Cundall,
-    Fire,
-}
-
-impl From<SchemeArg> for Scheme {
-    fn from(s: SchemeArg) -> Scheme {
-        match s {
-            SchemeArg::Cundall => Scheme::Cundall,
-            SchemeArg::Fire => Scheme::Fire,
-        }
-    }
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum StripRuleArg {
-    Ray,
-    Conservative,
-    Hybrid,
-}
-
-impl From<StripRuleArg> for StripRule {
-    fn from(r: StripRuleArg) -> StripRule {
-        match r {
-            StripRuleArg::Ray => StripRule::Ray,
-            StripRuleArg::Conservative => StripRule::Conservative,
-            StripRuleArg::Hybrid => StripRule::Hybrid,
-        }
-    }
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum ModelArg {
-    Theory,
-    Dem,
+/// A clap value parser for one of the spec's enums: `--help` lists the spec's names of `all`,
+/// and a name parses to the value it names, so the command line and the spec cannot disagree.
+fn spec_enum<T: Copy + Send + Sync + 'static>(
+    all: &'static [T],
+    name: fn(T) -> &'static str,
+) -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(all.iter().map(|&v| name(v))).map(move |s| {
+        *all.iter()
+            .find(|&&v| name(v) == s)
+            .expect("the parser accepts only listed names")
+    })
 }
 
 fn read_spec(path: &PathBuf) -> Result<JobSpec, String> {
@@ -198,17 +174,14 @@ fn read_spec(path: &PathBuf) -> Result<JobSpec, String> {
 
 fn run(
     spec: PathBuf,
-    model: Option<ModelArg>,
+    model: Option<Model>,
     quiet: bool,
     hash: bool,
     trace: Option<PathBuf>,
 ) -> Result<(), String> {
     let mut spec = read_spec(&spec)?;
     if let Some(m) = model {
-        spec.model = match m {
-            ModelArg::Theory => Model::Theory,
-            ModelArg::Dem => Model::Dem,
-        };
+        spec.model = m;
     }
     if hash {
         println!("{}", spec.canonical_hash());
@@ -451,10 +424,8 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
 
 fn bench(a: BenchArgs) -> Result<(), String> {
     if !a.speed_error {
-        let scheme = a.scheme.map_or_else(Scheme::default, Scheme::from);
-        let rule = a
-            .strip_rule
-            .map_or_else(|| SolverSpec::default().strip_rule, StripRule::from);
+        let scheme = a.scheme.unwrap_or_default();
+        let rule = a.strip_rule.unwrap_or(SolverSpec::default().strip_rule);
         return claydem::bench::report(&a.particles, a.steps, a.warmup, scheme, rule)
             .map(|t| println!("{t}"));
     }

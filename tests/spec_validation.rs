@@ -174,3 +174,22 @@ fn integer_fields_take_numbers_without_a_fractional_part() {
         assert_eq!(field_of(json), field, "{json}");
     }
 }
+
+/// The names the command line lists and parses (`Model::name` and the like) are the spec's own:
+/// each one, set in a spec, reads back as the value it names.
+#[test]
+fn enum_names_are_the_spec_names() {
+    use claydem::dem::spec::{Model, Scheme, StripRule};
+    for m in Model::ALL {
+        let s = JobSpec::parse(&format!(r#"{{"model": "{}"}}"#, m.name())).unwrap();
+        assert_eq!(s.model, m);
+    }
+    for r in StripRule::ALL {
+        let json = format!(r#"{{"solver": {{"strip_rule": "{}"}}}}"#, r.name());
+        assert_eq!(JobSpec::parse(&json).unwrap().solver.strip_rule, r);
+    }
+    for k in Scheme::ALL {
+        let json = format!(r#"{{"solver": {{"scheme": "{}"}}}}"#, k.name());
+        assert_eq!(JobSpec::parse(&json).unwrap().solver.scheme, k);
+    }
+}

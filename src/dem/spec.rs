@@ -98,6 +98,19 @@ pub enum Model {
     Dem,
 }
 
+impl Model {
+    /// Every model, in the order the spec lists them.
+    pub const ALL: [Model; 2] = [Model::Theory, Model::Dem];
+
+    /// The spec's name of the model.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Theory => "theory",
+            Model::Dem => "dem",
+        }
+    }
+}
+
 /// Electrical boundary condition on the plate surfaces (physics.md §4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, Hash)]
 #[serde(rename_all = "snake_case")]
@@ -180,6 +193,9 @@ pub enum Scheme {
 }
 
 impl Scheme {
+    /// Every scheme, in the order the spec lists them.
+    pub const ALL: [Scheme; 2] = [Scheme::Fire, Scheme::Cundall];
+
     /// The spec's name of the scheme.
     pub fn name(self) -> &'static str {
         match self {

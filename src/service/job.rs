@@ -128,7 +128,7 @@ impl JobRecord {
             id: uuid::Uuid::new_v4().to_string(),
             status: Status::Queued,
             name: canonical.name.clone(),
-            model: model_name(&canonical),
+            model: canonical.model.name().to_string(),
             spec: serde_json::to_string(&canonical).expect("spec serializes"),
             spec_hash: spec.canonical_hash(),
             family_hash: family_hash(spec),
@@ -207,14 +207,6 @@ impl JobRecord {
             "error": self.error,
         })
     }
-}
-
-/// `"theory"` or `"dem"`, as in the spec JSON.
-pub fn model_name(spec: &JobSpec) -> String {
-    serde_json::to_value(spec.model)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_default()
 }
 
 /// Milliseconds since the Unix epoch, now.
