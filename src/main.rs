@@ -382,11 +382,22 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
     let mut runs = Vec::new();
     for (fraction, seed, r) in &outcomes {
         match r {
-            Ok(res) => runs.push(stats::Run {
-                fraction: *fraction,
-                cc: res.cc.map(|f| f.value),
-                cs: res.cs.map(|f| f.value),
-            }),
+            Ok(res) => {
+                for (name, fit) in [("Cc", res.cc), ("Cs", res.cs)] {
+                    if let Some(f) = fit.filter(|f| f.unconverged_points > 0) {
+                        eprintln!(
+                            "warning: fraction {fraction} seed {seed}: {} of the {} stages {name} fits \
+                             did not converge: an estimate",
+                            f.unconverged_points, f.points
+                        );
+                    }
+                }
+                runs.push(stats::Run {
+                    fraction: *fraction,
+                    cc: res.cc.map(|f| f.value),
+                    cs: res.cs.map(|f| f.value),
+                })
+            }
             Err(e) => eprintln!("warning: fraction {fraction} seed {seed}: {e}"),
         }
     }

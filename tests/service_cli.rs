@@ -182,6 +182,8 @@ fn sweep_prints_the_table_as_csv() {
         .output()
         .unwrap();
     succeeded(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("warning"), "{err}");
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4, "{text}");
@@ -190,6 +192,37 @@ fn sweep_prints_the_table_as_csv() {
     assert_eq!(row[0], "0.5");
     assert_eq!(row[1], "2");
     assert_eq!(row[2], row[6], "theory runs: the mean is the theory's Cc");
+}
+
+/// A sweep whose DEM runs end their stages on a tiny budget says, per run, that its indices fit
+/// stages that did not converge; a theory sweep (above) converges by construction and says
+/// nothing.
+#[test]
+fn sweep_warns_of_indices_from_stages_that_did_not_converge() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.json");
+    std::fs::write(
+        &spec,
+        r#"{"model": "dem", "sample": {"particles": 6, "seed": 1},
+            "solver": {"threads": 1, "max_steps_per_stage": 300}}"#,
+    )
+    .unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "sweep",
+            spec.to_str().unwrap(),
+            "--fractions",
+            "0",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("warning: fraction 0 seed 1:") && err.contains("Cc fits did not converge"),
+        "{err}"
+    );
 }
 
 async fn get_json(client: &reqwest::Client, url: &str) -> serde_json::Value {
