@@ -110,14 +110,12 @@ pub fn indices_of(
     let cs = if unload.is_empty() {
         None
     } else {
+        let fit = swelling_index(
+            load.last().map(|p| (p.stress_kpa, p.void_ratio)),
+            &xy(&unload),
+        );
         let peak: Vec<&StagePoint> = load.last().into_iter().copied().chain(unload).collect();
-        count(
-            swelling_index(
-                load.last().map(|p| (p.stress_kpa, p.void_ratio)),
-                &xy(&peak[1..]),
-            ),
-            &peak,
-        )
+        count(fit, &peak)
     };
     (cc, cs)
 }
@@ -301,7 +299,7 @@ mod tests {
             curve.push(point(s, 3.0 - s.log10(), Branch::Loading, i != 0));
         }
         for s in [400.0f64, 200.0, 100.0] {
-            let e = 0.0 + 0.2 * (1000.0f64 / s).log10();
+            let e = 0.2 * (1000.0f64 / s).log10();
             curve.push(point(s, e, Branch::Unloading, s != 400.0));
         }
         // A kink below 100 kPa keeps 50 kPa out of the straight run next to the peak.
