@@ -313,8 +313,9 @@ paths:
       operationId: getSweepTableCsv
       summary: The sweep table as CSV.
       description: |
-        Header `montmorillonite_fraction,runs,cc_mean,cc_std,cs_mean,cs_std,theory_cc,theory_cs`;
-        empty cells where a value is absent.
+        Header `montmorillonite_fraction,runs,cc_mean,cc_std,cc_estimates,cs_mean,cs_std,cs_estimates,theory_cc,theory_cs`;
+        empty cells where a value is absent; `*_estimates` counts the runs whose fit spans stages
+        that did not converge.
       responses:
         '200':
           description: The table.
@@ -625,12 +626,13 @@ components:
         error: { type: string }
     MeanStd:
       type: object
-      required: [mean, std, n]
+      required: [mean, std, n, estimates]
       additionalProperties: false
       properties:
         mean: { type: number }
         std: { type: number, minimum: 0, description: Sample standard deviation (0 for one run). }
         n: { type: integer, minimum: 1 }
+        estimates: { type: integer, minimum: 0, description: 'How many of the n values are estimates: their fit spans stages that did not converge (IndexFit.unconverged_points > 0).' }
     TheoryIndices:
       type: object
       required: [cc, cs]
@@ -726,7 +728,7 @@ components:
         runs: { $ref: '#/components/schemas/SweepRuns' }
     Prediction:
       type: object
-      required: [montmorillonite_fraction, cc, cs, source, runs, spread, theory, jobs]
+      required: [montmorillonite_fraction, cc, cs, source, runs, spread, estimates, theory, jobs]
       additionalProperties: false
       properties:
         montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
@@ -743,6 +745,16 @@ components:
               properties:
                 cc: { type: [number, 'null'] }
                 cs: { type: [number, 'null'] }
+            - { type: 'null' }
+        estimates:
+          description: Of the DEM runs behind Cc and behind Cs, how many fit stages that did not converge (an answer resting on any is an estimate); null for theory.
+          oneOf:
+            - type: object
+              required: [cc, cs]
+              additionalProperties: false
+              properties:
+                cc: { type: integer, minimum: 0 }
+                cs: { type: integer, minimum: 0 }
             - { type: 'null' }
         theory: { $ref: '#/components/schemas/TheoryIndices' }
         jobs:

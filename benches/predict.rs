@@ -4,7 +4,9 @@
 use std::time::Instant;
 
 use claydem::dem::spec::{JobSpec, Model};
-use claydem::service::{self, config::Config, job::JobRecord, store::Outcome, store::Store};
+use claydem::service::{
+    self, config::Config, job::JobRecord, stats::Index, store::Outcome, store::Store,
+};
 
 const JOBS: usize = 10_000;
 const REQUESTS: usize = 500;
@@ -30,8 +32,14 @@ fn seed_store(path: &std::path::Path) {
                     status: service::job::Status::Succeeded,
                     result: Some("{}".into()),
                     error: None,
-                    cc: Some(cc),
-                    cs: Some(0.1 * cc),
+                    cc: Some(Index {
+                        value: cc,
+                        estimate: k % 2 == 0,
+                    }),
+                    cs: Some(Index {
+                        value: 0.1 * cc,
+                        estimate: false,
+                    }),
                     event_seq: 1,
                     finished_ms: 1,
                 },

@@ -290,18 +290,9 @@ fn predict(a: PredictArgs) -> Result<(), String> {
         let params = q.into_iter().collect();
         let spec = claydem::service::predict::spec_from_params(&params, |_| Ok(()))
             .map_err(|e| e.error)?;
-        let theory =
-            claydem::service::sweeps::theory_at(&spec, spec.mixture.montmorillonite_fraction);
-        let out = serde_json::json!({
-            "montmorillonite_fraction": spec.mixture.montmorillonite_fraction,
-            "cc": theory.cc,
-            "cs": theory.cs,
-            "source": "theory",
-            "runs": 0,
-            "spread": null,
-            "theory": theory,
-            "jobs": [],
-        });
+        let f = spec.mixture.montmorillonite_fraction;
+        let theory = claydem::service::sweeps::theory_at(&spec, f);
+        let out = claydem::service::predict::predict(f, &[], theory).to_json(f, &[]);
         println!(
             "{}",
             serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
@@ -394,8 +385,8 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
                 }
                 runs.push(stats::Run {
                     fraction: *fraction,
-                    cc: res.cc.map(|f| f.value),
-                    cs: res.cs.map(|f| f.value),
+                    cc: res.cc.as_ref().map(stats::Index::of),
+                    cs: res.cs.as_ref().map(stats::Index::of),
                 })
             }
             Err(e) => eprintln!("warning: fraction {fraction} seed {seed}: {e}"),
@@ -412,16 +403,19 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
         return Ok(());
     }
     let pm = |m: Option<stats::MeanStd>| {
-        m.map_or("-".to_string(), |m| format!("{:.4} ± {:.4}", m.mean, m.std))
+        m.map_or("-".to_string(), |m| match m.estimates {
+            0 => format!("{:.4} ± {:.4}", m.mean, m.std),
+            k => format!("{:.4} ± {:.4} ({k} est.)", m.mean, m.std),
+        })
     };
     let num = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(
-        "{:>9} {:>4} {:>18} {:>18} {:>10} {:>10}",
+        "{:>9} {:>4} {:>26} {:>26} {:>10} {:>10}",
         "fraction", "runs", "Cc", "Cs", "theory Cc", "theory Cs"
     );
     for r in &rows {
         println!(
-            "{:>9} {:>4} {:>18} {:>18} {:>10} {:>10}",
+            "{:>9} {:>4} {:>26} {:>26} {:>10} {:>10}",
             r.montmorillonite_fraction,
             r.runs,
             pm(r.cc),

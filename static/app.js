@@ -689,7 +689,8 @@ function predictParams(fraction) {
   return q;
 }
 
-// {montmorillonite_fraction, cc, cs, source: dem | interpolated | theory, runs, spread: {cc, cs}}
+// {montmorillonite_fraction, cc, cs, source: dem | interpolated | theory, runs, spread: {cc, cs},
+//  estimates: {cc, cs}: how many of those runs fit stages that did not converge}
 function showPrediction(d, fraction) {
   const out = document.querySelector(".predict-out");
   out.dataset.fraction = String(fraction);
@@ -704,7 +705,9 @@ function showPrediction(d, fraction) {
   text($("#p-cs"), fmt(d.cs, d.spread?.cs));
   const src = typeof d.source === "string" ? d.source : d.source ? JSON.stringify(d.source) : "–";
   const runs = typeof d.runs === "number" && d.runs > 0 ? ` (${d.runs} DEM run${d.runs === 1 ? "" : "s"})` : "";
-  text($("#p-source"), `${src}${runs}`);
+  const est = Math.max(Number(d.estimates?.cc) || 0, Number(d.estimates?.cs) || 0);
+  const estimate = est > 0 ? `; ${est} of them did not converge at every stage it fits: an estimate` : "";
+  text($("#p-source"), `${src}${runs}${estimate}`);
   text($("#p-error"), "");
 }
 

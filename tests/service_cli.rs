@@ -188,10 +188,17 @@ fn sweep_prints_the_table_as_csv() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4, "{text}");
     assert!(lines[0].starts_with("montmorillonite_fraction,runs,cc_mean,cc_std"));
+    let header: Vec<&str> = lines[0].split(',').collect();
     let row: Vec<&str> = lines[2].split(',').collect();
-    assert_eq!(row[0], "0.5");
-    assert_eq!(row[1], "2");
-    assert_eq!(row[2], row[6], "theory runs: the mean is the theory's Cc");
+    let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+    assert_eq!(col("montmorillonite_fraction"), "0.5");
+    assert_eq!(col("runs"), "2");
+    assert_eq!(
+        col("cc_mean"),
+        col("theory_cc"),
+        "theory runs: the mean is the theory's Cc"
+    );
+    assert_eq!(col("cc_estimates"), "0", "theory runs are no estimates");
 }
 
 /// A sweep whose DEM runs end their stages on a tiny budget says, per run, that its indices fit
@@ -222,6 +229,11 @@ fn sweep_warns_of_indices_from_stages_that_did_not_converge() {
     assert!(
         err.contains("warning: fraction 0 seed 1:") && err.contains("Cc fits did not converge"),
         "{err}"
+    );
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        table.contains("(1 est.)"),
+        "the table marks the mean: {table}"
     );
 }
 

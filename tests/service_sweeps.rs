@@ -48,6 +48,9 @@ async fn a_sweep_tabulates_mean_and_spread_per_fraction_beside_the_theory() {
     for row in table {
         assert_eq!(row["runs"], 2);
         assert_eq!(row["cc"]["n"], 2);
+        // Seeds 1 and 2: the stand-in runner ends every stage of seed 2 unconverged.
+        assert_eq!(row["cc"]["estimates"], 1, "{row}");
+        assert_eq!(row["cs"]["estimates"], 1, "{row}");
         assert_eq!(row["cc"]["std"], 0.0);
         assert!(approx(&row["cc"]["mean"], &row["theory"]["cc"]), "{row}");
         assert!(approx(&row["cs"]["mean"], &row["theory"]["cs"]), "{row}");
@@ -58,6 +61,12 @@ async fn a_sweep_tabulates_mean_and_spread_per_fraction_beside_the_theory() {
     assert_eq!(lines.len(), 4);
     assert!(lines[0].starts_with("montmorillonite_fraction,runs,cc_mean"));
     assert!(lines[1].starts_with("0,2,"));
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let cells: Vec<&str> = lines[1].split(',').collect();
+    for col in ["cc_estimates", "cs_estimates"] {
+        let at = header.iter().position(|h| *h == col).unwrap();
+        assert_eq!(cells[at], "1", "{col} of {}", lines[1]);
+    }
 
     // The same sweep again reuses every finished run.
     let again = t
@@ -92,6 +101,11 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
     assert_eq!(p.json["source"], "dem");
     assert_eq!(p.json["runs"], 2);
     assert_eq!(p.json["spread"]["cc"], 0.0);
+    assert_eq!(
+        p.json["estimates"],
+        json!({"cc": 1, "cs": 1}),
+        "seed 2 is an estimate"
+    );
     assert!(approx(&p.json["cc"], &sweep["table"][1]["cc"]["mean"]));
 
     let p = t
@@ -102,6 +116,7 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
         .await;
     assert_eq!(p.json["source"], "interpolated", "{}", p.text);
     assert_eq!(p.json["runs"], 4);
+    assert_eq!(p.json["estimates"], json!({"cc": 2, "cs": 2}));
     let (a, b) = (
         sweep["table"][0]["cc"]["mean"].as_f64().unwrap(),
         sweep["table"][1]["cc"]["mean"].as_f64().unwrap(),
@@ -119,6 +134,7 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
         .await;
     assert_eq!(p.json["source"], "theory");
     assert_eq!(p.json["runs"], 0);
+    assert_eq!(p.json["estimates"], Value::Null);
     assert_eq!(p.json["cc"], p.json["theory"]["cc"]);
 
     // Fast: the best of a few answers is under 50 ms.

@@ -4,6 +4,7 @@
 use serde::Serialize;
 use serde_json::Value;
 
+use super::stats::Index;
 use crate::dem::{JobSpec, Progress};
 
 /// Lifecycle of a job: `queued` → `running` → one of the three terminal states.
@@ -116,8 +117,8 @@ pub struct JobRecord {
     /// Result JSON when succeeded.
     pub result: Option<String>,
     pub error: Option<String>,
-    pub cc: Option<f64>,
-    pub cs: Option<f64>,
+    pub cc: Option<Index>,
+    pub cs: Option<Index>,
 }
 
 impl JobRecord {
@@ -202,8 +203,8 @@ impl JobRecord {
             "stages": stages,
             "current": detail,
             "attempts": self.attempts,
-            "cc": self.cc,
-            "cs": self.cs,
+            "cc": self.cc.map(|i| i.value),
+            "cs": self.cs.map(|i| i.value),
             "error": self.error,
         })
     }

@@ -14,7 +14,7 @@ use serde_json::{json, Map, Value};
 use super::error::{ApiError, ApiResult};
 use super::job::{family_hash, now_ms, JobRecord};
 use super::queue::SubmitError;
-use super::stats::{self, MeanStd, Run, TheoryIndices};
+use super::stats::{self, Index, MeanStd, Run, TheoryIndices};
 use super::sweeps::{member_specs, theory_at};
 use super::AppState;
 use crate::dem::JobSpec;
@@ -139,11 +139,34 @@ pub struct Prediction {
     pub runs: usize,
     /// Standard deviation over seeds (dem), the larger of the neighbours' (interpolated).
     pub spread: Option<(Option<f64>, Option<f64>)>,
+    /// Of the runs behind Cc and behind Cs, how many fit stages that did not converge (their
+    /// index is an estimate); `None` for theory.
+    pub estimates: Option<(usize, usize)>,
     pub theory: TheoryIndices,
 }
 
+impl Prediction {
+    /// The answer at fraction `f` as the API shows it (schema `Prediction`), with the ids of
+    /// the runs `refine` queued.
+    pub fn to_json(&self, f: f64, jobs: &[String]) -> Value {
+        let pair =
+            |p: Option<(Option<f64>, Option<f64>)>| p.map(|(cc, cs)| json!({"cc": cc, "cs": cs}));
+        json!({
+            "montmorillonite_fraction": f,
+            "cc": self.cc,
+            "cs": self.cs,
+            "source": self.source,
+            "runs": self.runs,
+            "spread": pair(self.spread),
+            "estimates": self.estimates.map(|(cc, cs)| json!({"cc": cc, "cs": cs})),
+            "theory": self.theory,
+            "jobs": jobs,
+        })
+    }
+}
+
 /// Per fraction: mean ± std of an index over the runs.
-fn by_fraction(runs: &[Run], pick: impl Fn(&Run) -> Option<f64>) -> Vec<(f64, MeanStd)> {
+fn by_fraction(runs: &[Run], pick: impl Fn(&Run) -> Option<Index>) -> Vec<(f64, MeanStd)> {
     let mut out: Vec<(f64, MeanStd)> = Vec::new();
     let mut i = 0;
     while i < runs.len() {
@@ -191,6 +214,7 @@ pub fn predict(f: f64, runs: &[Run], theory: TheoryIndices) -> Prediction {
             source: "dem",
             runs: exact.len(),
             spread: Some((cc.map(|m| m.std), cs.map(|m| m.std))),
+            estimates: Some((cc.map_or(0, |m| m.estimates), cs.map_or(0, |m| m.estimates))),
             theory,
         };
     }
@@ -207,6 +231,10 @@ pub fn predict(f: f64, runs: &[Run], theory: TheoryIndices) -> Prediction {
                 Some(lo.std.max(hi.std)),
                 cs.map(|(_, a, b)| a.std.max(b.std)),
             )),
+            estimates: Some((
+                lo.estimates + hi.estimates,
+                cs.map_or(0, |(_, a, b)| a.estimates + b.estimates),
+            )),
             theory,
         };
     }
@@ -216,6 +244,7 @@ pub fn predict(f: f64, runs: &[Run], theory: TheoryIndices) -> Prediction {
         source: "theory",
         runs: 0,
         spread: None,
+        estimates: None,
         theory,
     }
 }
@@ -274,16 +303,7 @@ pub async fn handler(
     if refine {
         jobs = refine_runs(&state, &spec, seeds).await?;
     }
-    Ok(Json(json!({
-        "montmorillonite_fraction": f,
-        "cc": p.cc,
-        "cs": p.cs,
-        "source": p.source,
-        "runs": p.runs,
-        "spread": p.spread.map(|(cc, cs)| json!({"cc": cc, "cs": cs})),
-        "theory": p.theory,
-        "jobs": jobs,
-    })))
+    Ok(Json(p.to_json(f, &jobs)))
 }
 
 /// Queue the DEM runs of `spec` with seeds `seed..seed+seeds` that are neither done nor in
@@ -334,26 +354,45 @@ mod tests {
 
     #[test]
     fn exact_runs_win_then_interpolation_then_theory() {
-        let run = |fraction, cc, cs| Run {
+        let run = |fraction, cc, cs, estimate| Run {
             fraction,
-            cc: Some(cc),
-            cs: Some(cs),
+            cc: Some(Index {
+                value: cc,
+                estimate,
+            }),
+            cs: Some(Index {
+                value: cs,
+                estimate: false,
+            }),
         };
         let runs = [
-            run(0.0, 0.2, 0.02),
-            run(0.5, 1.0, 0.1),
-            run(0.5, 1.2, 0.1),
-            run(1.0, 2.0, 0.3),
+            run(0.0, 0.2, 0.02, true),
+            run(0.5, 1.0, 0.1, false),
+            run(0.5, 1.2, 0.1, true),
+            run(1.0, 2.0, 0.3, false),
         ];
         let p = predict(0.5, &runs, TH);
         assert_eq!((p.source, p.runs), ("dem", 2));
         assert!((p.cc.unwrap() - 1.1).abs() < 1e-12);
+        assert_eq!(
+            p.estimates,
+            Some((1, 0)),
+            "one of the two Cc fits is an estimate"
+        );
         let p = predict(0.25, &runs, TH);
         assert_eq!((p.source, p.runs), ("interpolated", 3));
         let cc = p.cc.unwrap();
         assert!((0.2..=1.1).contains(&cc), "{cc}");
+        assert_eq!(
+            p.estimates,
+            Some((2, 0)),
+            "both neighbours hold an estimate"
+        );
+        let p = predict(0.75, &runs, TH);
+        assert_eq!(p.estimates, Some((1, 0)));
         let p = predict(1.0 + 1e-3, &runs[..3], TH);
         assert_eq!(p.source, "theory");
+        assert_eq!(p.estimates, None);
         let p = predict(0.75, &runs[..3], TH);
         assert_eq!(p.source, "theory", "never extrapolates past the last run");
         assert_eq!(p.cc, Some(9.0));

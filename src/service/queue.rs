@@ -18,6 +18,7 @@ use tokio::sync::watch;
 use super::config::Runner;
 use super::job::{now_ms, JobRecord, ProgressView, Status};
 use super::metrics::Metrics;
+use super::stats::Index;
 use super::store::{Outcome, Store, StoreError};
 use crate::dem::{JobResult, JobSpec, Progress, RunError};
 
@@ -393,8 +394,8 @@ fn run_job(inner: &Inner, id: &str, live: &LiveJob) -> Result<(), StoreError> {
                         .solver_work(result.segment_steps, result.wall_time_s);
                 }
                 o.status = Status::Succeeded;
-                o.cc = result.cc.map(|f| f.value);
-                o.cs = result.cs.map(|f| f.value);
+                o.cc = result.cc.as_ref().map(Index::of);
+                o.cs = result.cs.as_ref().map(Index::of);
                 o.result = Some(serde_json::to_string(&result).expect("result serializes"));
             }
             Err(where_) => {

@@ -4,6 +4,26 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::dem::result::IndexFit;
+
+/// One run's fitted index (Cc or Cs): its value, and whether it is an estimate, that is, whether
+/// its fit spans stages that did not converge (`IndexFit::unconverged_points` > 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Index {
+    pub value: f64,
+    pub estimate: bool,
+}
+
+impl Index {
+    /// The index of a result's fit.
+    pub fn of(fit: &IndexFit) -> Index {
+        Index {
+            value: fit.value,
+            estimate: fit.unconverged_points > 0,
+        }
+    }
+}
+
 /// Mean and sample standard deviation of the values present.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanStd {
@@ -12,27 +32,35 @@ pub struct MeanStd {
     pub std: f64,
     /// Values averaged.
     pub n: usize,
+    /// How many of the `n` values are estimates (fits over stages that did not converge).
+    pub estimates: usize,
 }
 
 impl MeanStd {
     /// `None` when no value is present (or a value is not finite).
-    pub fn of(values: impl IntoIterator<Item = Option<f64>>) -> Option<MeanStd> {
-        let v: Vec<f64> = values
+    pub fn of(values: impl IntoIterator<Item = Option<Index>>) -> Option<MeanStd> {
+        let v: Vec<Index> = values
             .into_iter()
             .flatten()
-            .filter(|x| x.is_finite())
+            .filter(|x| x.value.is_finite())
             .collect();
         if v.is_empty() {
             return None;
         }
         let n = v.len();
-        let mean = v.iter().sum::<f64>() / n as f64;
+        let mean = v.iter().map(|x| x.value).sum::<f64>() / n as f64;
         let std = if n > 1 {
-            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+            (v.iter().map(|x| (x.value - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
         } else {
             0.0
         };
-        Some(MeanStd { mean, std, n })
+        let estimates = v.iter().filter(|x| x.estimate).count();
+        Some(MeanStd {
+            mean,
+            std,
+            n,
+            estimates,
+        })
     }
 }
 
@@ -40,8 +68,8 @@ impl MeanStd {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Run {
     pub fraction: f64,
-    pub cc: Option<f64>,
-    pub cs: Option<f64>,
+    pub cc: Option<Index>,
+    pub cs: Option<Index>,
 }
 
 /// Cc and Cs of the theory model.
@@ -89,24 +117,27 @@ pub fn table(fractions: &[f64], runs: &[Run], theory: &[TheoryIndices]) -> Vec<R
         .collect()
 }
 
-fn cell(v: Option<f64>) -> String {
+fn cell<T: ToString>(v: Option<T>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
 
 /// The table as CSV (empty cells where a value is absent).
 pub fn table_csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "montmorillonite_fraction,runs,cc_mean,cc_std,cs_mean,cs_std,theory_cc,theory_cs\n",
+        "montmorillonite_fraction,runs,cc_mean,cc_std,cc_estimates,cs_mean,cs_std,cs_estimates,\
+         theory_cc,theory_cs\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{}\n",
             r.montmorillonite_fraction,
             r.runs,
             cell(r.cc.map(|m| m.mean)),
             cell(r.cc.map(|m| m.std)),
+            cell(r.cc.map(|m| m.estimates)),
             cell(r.cs.map(|m| m.mean)),
             cell(r.cs.map(|m| m.std)),
+            cell(r.cs.map(|m| m.estimates)),
             cell(r.theory.cc),
             cell(r.theory.cs),
         ));
@@ -168,13 +199,35 @@ pub fn pchip(x: &[f64], y: &[f64], at: f64) -> Option<f64> {
 mod tests {
     use super::*;
 
+    /// A converged index.
+    fn ix(value: f64) -> Index {
+        Index {
+            value,
+            estimate: false,
+        }
+    }
+
+    /// An estimate.
+    fn est(value: f64) -> Index {
+        Index {
+            value,
+            estimate: true,
+        }
+    }
+
     #[test]
     fn mean_and_sample_std() {
-        let m = MeanStd::of([Some(1.0), Some(3.0), None]).unwrap();
-        assert_eq!((m.mean, m.n), (2.0, 2));
+        let m = MeanStd::of([Some(ix(1.0)), Some(est(3.0)), None]).unwrap();
+        assert_eq!((m.mean, m.n, m.estimates), (2.0, 2, 1));
         assert!((m.std - 2f64.sqrt()).abs() < 1e-12);
         assert_eq!(MeanStd::of([None]), None);
-        assert_eq!(MeanStd::of([Some(5.0)]).unwrap().std, 0.0);
+        assert_eq!(MeanStd::of([Some(ix(5.0))]).unwrap().std, 0.0);
+        let m = MeanStd::of([Some(est(f64::NAN)), Some(ix(4.0))]).unwrap();
+        assert_eq!(
+            (m.n, m.estimates),
+            (1, 0),
+            "a value left out is not counted"
+        );
     }
 
     #[test]
@@ -213,12 +266,12 @@ mod tests {
         let runs = [
             Run {
                 fraction: 0.5,
-                cc: Some(1.0),
-                cs: Some(0.1),
+                cc: Some(ix(1.0)),
+                cs: Some(est(0.1)),
             },
             Run {
                 fraction: 0.5,
-                cc: Some(2.0),
+                cc: Some(est(2.0)),
                 cs: None,
             },
         ];
@@ -229,11 +282,17 @@ mod tests {
         let rows = table(&[0.5, 1.0], &runs, &th);
         assert_eq!(rows[0].runs, 2);
         assert_eq!(rows[0].cc.unwrap().mean, 1.5);
+        assert_eq!(rows[0].cc.unwrap().estimates, 1);
         assert_eq!(rows[0].cs.unwrap().n, 1);
+        assert_eq!(rows[0].cs.unwrap().estimates, 1);
         assert_eq!(rows[1].runs, 0);
         assert!(rows[1].cc.is_none());
         let csv = table_csv(&rows);
         assert_eq!(csv.lines().count(), 3);
+        assert_eq!(
+            csv.lines().nth(1).unwrap(),
+            "0.5,2,1.5,0.7071067811865476,1,0.1,0,1,1.5,"
+        );
         assert!(csv.lines().nth(2).unwrap().starts_with("1,0,,"));
     }
 }

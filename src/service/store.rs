@@ -9,7 +9,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use rusqlite::{params, Connection, OptionalExtension, Row};
 
 use super::job::{JobRecord, Status};
-use super::stats::Run;
+use super::stats::{Index, Run};
+use crate::dem::result::JobResult;
 
 /// Error of the store (SQLite or a corrupt row).
 #[derive(Debug, thiserror::Error)]
@@ -22,8 +23,9 @@ pub enum StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
-/// Schema version stored in `PRAGMA user_version`.
-const SCHEMA_VERSION: i64 = 1;
+/// Schema version stored in `PRAGMA user_version`: 2 added `cc_estimate` and `cs_estimate`
+/// (see [`migrate`]).
+const SCHEMA_VERSION: i64 = 2;
 
 const SCHEMA: &str = "
 CREATE TABLE IF NOT EXISTS jobs (
@@ -49,7 +51,9 @@ CREATE TABLE IF NOT EXISTS jobs (
     result TEXT,
     error TEXT,
     cc REAL,
-    cs REAL
+    cs REAL,
+    cc_estimate INTEGER,
+    cs_estimate INTEGER
 );
 CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs(status, seq);
 CREATE INDEX IF NOT EXISTS jobs_by_hash ON jobs(spec_hash, status);
@@ -74,7 +78,52 @@ CREATE TABLE IF NOT EXISTS sweep_jobs (
 
 const COLUMNS: &str = "id, status, name, model, spec, spec_hash, family_hash, fraction, seed, \
     sweep_id, created_ms, started_ms, finished_ms, event_seq, progress, progress_json, attempts, \
-    interruptions, result, error, cc, cs";
+    interruptions, result, error, cc, cs, cc_estimate, cs_estimate";
+
+/// An index from its value and estimate columns (an estimate when the flag is set).
+fn index(row: &Row<'_>, value: usize, estimate: usize) -> rusqlite::Result<Option<Index>> {
+    let v: Option<f64> = row.get(value)?;
+    let e: Option<bool> = row.get(estimate)?;
+    Ok(v.map(|value| Index {
+        value,
+        estimate: e.unwrap_or(false),
+    }))
+}
+
+/// Bring a database of schema version 1 up to version 2: add the estimate columns and fill them
+/// for the results already stored, by recounting each fit's stages that did not converge from
+/// the stored curve (results stored before `unconverged_points` existed carry no count).
+fn migrate(conn: &Connection) -> StoreResult<()> {
+    let has: i64 = conn.query_row(
+        "SELECT COUNT(*) FROM pragma_table_info('jobs') WHERE name = 'cc_estimate'",
+        [],
+        |r| r.get(0),
+    )?;
+    if has > 0 {
+        return Ok(());
+    }
+    conn.execute_batch(
+        "ALTER TABLE jobs ADD COLUMN cc_estimate INTEGER; \
+         ALTER TABLE jobs ADD COLUMN cs_estimate INTEGER;",
+    )?;
+    let stored: Vec<(String, String)> = conn
+        .prepare("SELECT id, result FROM jobs WHERE result IS NOT NULL")?
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+        .collect::<Result<_, _>>()?;
+    for (id, json) in stored {
+        let Ok(result) = serde_json::from_str::<JobResult>(&json) else {
+            continue;
+        };
+        let (cc, cs) = crate::dem::theory::indices_of(&result.curve);
+        let estimate =
+            |f: Option<crate::dem::result::IndexFit>| f.map(|f| f.unconverged_points > 0);
+        conn.execute(
+            "UPDATE jobs SET cc_estimate = ?2, cs_estimate = ?3 WHERE id = ?1",
+            params![id, estimate(cc), estimate(cs)],
+        )?;
+    }
+    Ok(())
+}
 
 fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
     let status: String = row.get(1)?;
@@ -99,8 +148,8 @@ fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
         interruptions: row.get::<_, i64>(17)? as u32,
         result: row.get(18)?,
         error: row.get(19)?,
-        cc: row.get(20)?,
-        cs: row.get(21)?,
+        cc: index(row, 20, 22)?,
+        cs: index(row, 21, 23)?,
     })
 }
 
@@ -126,8 +175,8 @@ pub struct Member {
     pub status: Option<Status>,
     pub progress: f64,
     pub event_seq: u64,
-    pub cc: Option<f64>,
-    pub cs: Option<f64>,
+    pub cc: Option<Index>,
+    pub cs: Option<Index>,
 }
 
 /// How a job ended, as written by [`Store::finish`].
@@ -136,8 +185,8 @@ pub struct Outcome {
     pub status: Status,
     pub result: Option<String>,
     pub error: Option<String>,
-    pub cc: Option<f64>,
-    pub cs: Option<f64>,
+    pub cc: Option<Index>,
+    pub cs: Option<Index>,
     pub event_seq: u64,
     pub finished_ms: i64,
 }
@@ -164,6 +213,7 @@ impl Store {
         conn.pragma_update(None, "synchronous", "NORMAL")?;
         conn.busy_timeout(std::time::Duration::from_secs(5))?;
         conn.execute_batch(SCHEMA)?;
+        migrate(&conn)?;
         conn.pragma_update(None, "user_version", SCHEMA_VERSION)?;
         let readers = (0..READERS)
             .map(|_| {
@@ -332,7 +382,7 @@ impl Store {
         let finished = o.status.is_terminal().then_some(o.finished_ms);
         self.lock().execute(
             "UPDATE jobs SET status = ?2, result = ?3, error = ?4, cc = ?5, cs = ?6, \
-             event_seq = ?7, finished_ms = ?8, \
+             event_seq = ?7, finished_ms = ?8, cc_estimate = ?9, cs_estimate = ?10, \
              progress = CASE WHEN ?2 = 'succeeded' THEN 1.0 ELSE progress END \
              WHERE id = ?1",
             params![
@@ -340,10 +390,12 @@ impl Store {
                 o.status.as_str(),
                 o.result,
                 o.error,
-                o.cc,
-                o.cs,
+                o.cc.map(|i| i.value),
+                o.cs.map(|i| i.value),
                 o.event_seq as i64,
                 finished,
+                o.cc.map(|i| i.estimate),
+                o.cs.map(|i| i.estimate),
             ],
         )?;
         Ok(())
@@ -440,15 +492,16 @@ impl Store {
     pub fn family_runs(&self, family: &str) -> StoreResult<Vec<Run>> {
         let conn = self.lock();
         let mut stmt = conn.prepare_cached(
-            "SELECT fraction, cc, cs FROM jobs WHERE family_hash = ?1 AND model = 'dem' \
+            "SELECT fraction, cc, cs, cc_estimate, cs_estimate FROM jobs \
+             WHERE family_hash = ?1 AND model = 'dem' \
              AND status = 'succeeded' ORDER BY fraction",
         )?;
         let rows = stmt
             .query_map([family], |r| {
                 Ok(Run {
                     fraction: r.get(0)?,
-                    cc: r.get(1)?,
-                    cs: r.get(2)?,
+                    cc: index(r, 1, 3)?,
+                    cs: index(r, 2, 4)?,
                 })
             })?
             .collect::<Result<Vec<_>, _>>()?;
@@ -520,7 +573,8 @@ impl Store {
     pub fn sweep_members(&self, id: &str) -> StoreResult<Vec<Member>> {
         let conn = self.reader();
         let mut stmt = conn.prepare_cached(
-            "SELECT m.job_id, m.fraction, m.seed, j.status, j.progress, j.event_seq, j.cc, j.cs \
+            "SELECT m.job_id, m.fraction, m.seed, j.status, j.progress, j.event_seq, j.cc, j.cs, \
+             j.cc_estimate, j.cs_estimate \
              FROM sweep_jobs m LEFT JOIN jobs j ON j.id = m.job_id \
              WHERE m.sweep_id = ?1 ORDER BY m.fraction, m.seed",
         )?;
@@ -534,8 +588,8 @@ impl Store {
                     status: status.as_deref().and_then(Status::parse),
                     progress: r.get::<_, Option<f64>>(4)?.unwrap_or(0.0),
                     event_seq: r.get::<_, Option<i64>>(5)?.unwrap_or(0) as u64,
-                    cc: r.get(6)?,
-                    cs: r.get(7)?,
+                    cc: index(r, 6, 8)?,
+                    cs: index(r, 7, 9)?,
                 })
             })?
             .collect::<Result<Vec<_>, _>>()?;
@@ -549,5 +603,81 @@ impl Store {
             params![id, status.as_str()],
         )?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::spec::JobSpec;
+
+    /// The jobs table of schema version 1 (before the estimate columns).
+    const SCHEMA_V1: &str = "CREATE TABLE jobs (
+        seq INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT NOT NULL UNIQUE, status TEXT NOT NULL,
+        name TEXT NOT NULL, model TEXT NOT NULL, spec TEXT NOT NULL, spec_hash TEXT NOT NULL,
+        family_hash TEXT NOT NULL, fraction REAL NOT NULL, seed INTEGER NOT NULL, sweep_id TEXT,
+        created_ms INTEGER NOT NULL, started_ms INTEGER, finished_ms INTEGER,
+        event_seq INTEGER NOT NULL DEFAULT 0, progress REAL NOT NULL DEFAULT 0,
+        progress_json TEXT, attempts INTEGER NOT NULL DEFAULT 0,
+        interruptions INTEGER NOT NULL DEFAULT 0, result TEXT, error TEXT, cc REAL, cs REAL);
+        PRAGMA user_version = 1;";
+
+    /// A version-1 database's stored results get their estimate flags from their own curves:
+    /// a result whose loading stages below the peak did not converge (stored before
+    /// `unconverged_points` existed, so without the count) comes back with Cc an estimate and
+    /// Cs not.
+    #[test]
+    fn a_version_1_database_gains_estimate_flags_counted_from_its_curves() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("v1.db");
+        let spec = JobSpec::parse(r#"{"model": "theory"}"#).unwrap();
+        let mut result = crate::dem::theory::run(&spec);
+        let loading = spec.loading.stages_kpa.len();
+        // Every loading stage but the peak, which Cs's count includes.
+        for p in &mut result.curve[..loading - 1] {
+            p.converged = false;
+        }
+        let mut json: serde_json::Value = serde_json::to_value(&result).unwrap();
+        for fit in ["cc", "cs"] {
+            json[fit]
+                .as_object_mut()
+                .unwrap()
+                .remove("unconverged_points");
+        }
+        {
+            let conn = Connection::open(&path).unwrap();
+            conn.execute_batch(SCHEMA_V1).unwrap();
+            let mut job = JobRecord::new(&spec, None, 0);
+            job.model = "dem".into();
+            conn.execute(
+                "INSERT INTO jobs (id, status, name, model, spec, spec_hash, family_hash, \
+                 fraction, seed, created_ms, result, cc, cs) \
+                 VALUES (?1, 'succeeded', '', 'dem', ?2, ?3, ?4, 0.5, 1, 0, ?5, 1.5, 0.2)",
+                params![
+                    job.id,
+                    job.spec,
+                    job.spec_hash,
+                    job.family_hash,
+                    json.to_string()
+                ],
+            )
+            .unwrap();
+        }
+        let store = Store::open(&path).unwrap();
+        let family = super::super::job::family_hash(&spec);
+        let runs = store.family_runs(&family).unwrap();
+        assert_eq!(runs.len(), 1);
+        let (cc, cs) = (runs[0].cc.unwrap(), runs[0].cs.unwrap());
+        assert_eq!((cc.value, cc.estimate), (1.5, true));
+        assert_eq!((cs.value, cs.estimate), (0.2, false));
+        let version: i64 = store
+            .lock()
+            .query_row("PRAGMA user_version", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(version, SCHEMA_VERSION);
+        drop(store);
+        // Opening it again changes nothing.
+        let store = Store::open(&path).unwrap();
+        assert_eq!(store.family_runs(&family).unwrap(), runs);
     }
 }

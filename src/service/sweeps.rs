@@ -307,8 +307,8 @@ fn build_view(sweep: &SweepRecord, members: &[Member]) -> View {
             "montmorillonite_fraction": m.fraction,
             "seed": m.seed,
             "status": m.status.map_or("deleted", Status::as_str),
-            "cc": m.cc,
-            "cs": m.cs,
+            "cc": m.cc.map(|i| i.value),
+            "cs": m.cs.map(|i| i.value),
         })).collect::<Vec<_>>(),
     });
     View {

@@ -452,11 +452,21 @@ pub fn slow_runner() -> Runner {
             }
             let mut r = dem::theory::run(spec);
             r.model = Model::Dem;
+            if spec.sample.seed == UNCONVERGED_SEED {
+                for p in &mut r.curve {
+                    p.converged = false;
+                    p.reason = Some("the stand-in runner's step budget".into());
+                }
+                (r.cc, r.cs) = dem::theory::indices_of(&r.curve);
+            }
             r.segment_steps = ticks * spec.sample.particles as u64;
             Ok(r)
         },
     )
 }
+
+/// The seed for which [`slow_runner`] ends every stage unconverged, so Cc and Cs are estimates.
+pub const UNCONVERGED_SEED: u64 = 2;
 
 /// A stand-in DEM spec that runs about `ticks × 5 ms`.
 pub fn slow_spec(ticks: u64, seed: u64) -> Value {
