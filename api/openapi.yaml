@@ -928,5 +928,6 @@ components:
             strips_per_face: { type: [integer, 'null'], minimum: 1, maximum: 1000 }
             friction_coefficient: { type: number, minimum: 0, maximum: 10 }
             max_overlap_ratio: { type: number, minimum: 1.0e-4, maximum: 0.5 }
-            strip_rule: { enum: [ray, conservative, hybrid], description: 'How strip pressures become forces: ray (default, physics.md §5: P·Δs along each strip''s ray), conservative (the exact gradient of the strip energy ½W(h)Δs, which conserves energy and adds sideways forces where faces end), or hybrid (ray, and conservative for the rest of any stage whose unbalanced ratio has not halved in 5000 steps).' }
+            strip_rule: { enum: [ray, conservative, hybrid], description: 'How strip pressures become forces: ray (physics.md §5: P·Δs along each strip''s ray), conservative (the exact gradient of the strip energy ½W(h)Δs, which conserves energy and adds sideways forces where faces end), or hybrid (default: ray, and conservative for the rest of any stage whose unbalanced ratio has not halved within stall_window_steps).' }
+            stall_window_steps: { type: integer, minimum: 50, maximum: 1000000000, description: 'Under strip_rule hybrid, the steps within which a stage must halve its best unbalanced ratio, else it finishes under the conservative rule (default 5000; ignored under the other rules). Part of the cache key.' }
             threads: { type: [integer, 'null'], minimum: 1, maximum: 256 }

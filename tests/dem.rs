@@ -808,6 +808,36 @@ fn ten_plate_random_fabrics_converge_at_every_stage() {
     assert!(switched > 0, "no stage switched to the conservative rule");
 }
 
+/// The hybrid rule's stall window is the spec's: with a window longer than a stage's budget no
+/// stage switches to the conservative rule; with the shortest window, 50 steps, a stage whose
+/// ratio has not halved within its first 50 steps switches at once.
+#[test]
+fn the_hybrid_rule_switches_after_the_specs_stall_window() {
+    let mut s = random_spec(1.0, 5, 1);
+    s.loading.stages_kpa = vec![20.0, 100.0];
+    s.loading.unloading_kpa = vec![50.0];
+    s.solver.max_steps_per_stage = 2000;
+    s.solver.stall_window_steps = 2000;
+    let long = run(&s);
+    assert!(
+        long.curve
+            .iter()
+            .all(|p| p.conservative_from_step.is_none()),
+        "{:?}",
+        long.curve
+    );
+    s.solver.stall_window_steps = 50;
+    let short = run(&s);
+    let from: Vec<u64> = short
+        .curve
+        .iter()
+        .filter_map(|p| p.conservative_from_step)
+        .collect();
+    assert!(!from.is_empty(), "{:?}", short.curve);
+    assert!(from.iter().all(|&k| k >= 50 && k % 50 == 0), "{from:?}");
+    assert_ne!(short.curve, long.curve);
+}
+
 fn small_random(seed: u64) -> JobSpec {
     let mut s = random_spec(0.5, 30, seed);
     s.loading.stages_kpa = vec![20.0, 100.0];

@@ -110,6 +110,29 @@ fn canonical_form_ignores_explicit_defaults() {
     }
     let written = serde_json::to_string(&a.canonical()).unwrap();
     assert!(written.contains(r#""strip_rule":"hybrid""#), "{written}");
+    // So is the hybrid rule's stall window: another window is another computation.
+    assert!(
+        written.contains(r#""stall_window_steps":5000"#),
+        "{written}"
+    );
+    assert_eq!(
+        a.canonical_hash(),
+        hash(r#"{"solver": {"stall_window_steps": 5000}}"#)
+    );
+    assert_ne!(
+        a.canonical_hash(),
+        hash(r#"{"solver": {"stall_window_steps": 10000}}"#)
+    );
+}
+
+#[test]
+fn a_stall_window_shorter_than_the_check_interval_is_rejected() {
+    for bad in ["49", "0", "1.5", "-50"] {
+        let json = format!(r#"{{"solver": {{"stall_window_steps": {bad}}}}}"#);
+        assert_eq!(field_of(&json), "/solver/stall_window_steps", "{bad}");
+    }
+    let json = r#"{"solver": {"stall_window_steps": 50}}"#;
+    assert_eq!(JobSpec::parse(json).unwrap().solver.stall_window_steps, 50);
 }
 
 #[test]

@@ -13,8 +13,8 @@ use super::sample::{self, Sample};
 use super::spec::{JobSpec, Model, StripRule};
 use super::theory;
 
-/// Steps between equilibrium checks.
-const CHECK_EVERY: u64 = 50;
+/// Steps between equilibrium checks (and the shortest stall window, `solver.stall_window_steps`).
+pub const CHECK_EVERY: u64 = 50;
 /// Length of the conservative strip rule's ramps of ψ at plate ends and joints, in strips
 /// (`dynamics::fringe`): two strips, so that the sideways cover force of a face end fades
 /// over about half a Debye length (strips are at most 0.25/κ long).
@@ -30,26 +30,20 @@ const OVERLAP_SLACK: f64 = 1.1;
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
 
-/// Window, in steps, over which a stage under [`StripRule::Hybrid`] must halve its best
-/// unbalanced ratio; a stage that does not is stalled, and finishes under the conservative
-/// rule. A stalled ray stage holds its ratio for tens of thousands of steps. Of the two
-/// windows measured (docs/measurements.md, "Session 28"), 5000 converged more random-fabric
-/// stages than 2000 at 20 and 30 plates, with fewer of its steps under the costlier
-/// conservative rule.
-const STALL_STEPS: u64 = 5000;
-
-/// Watches a stage's unbalanced ratio for a stall: no halving of the best ratio over
-/// [`STALL_STEPS`].
+/// Watches a stage's unbalanced ratio for a stall: no halving of the best ratio over `window`
+/// steps (`solver.stall_window_steps`).
 struct StallWatch {
     best: f64,
     since: u64,
+    window: u64,
 }
 
 impl StallWatch {
-    fn new() -> Self {
+    fn new(window: u64) -> Self {
         Self {
             best: f64::INFINITY,
             since: 0,
+            window,
         }
     }
 
@@ -60,7 +54,7 @@ impl StallWatch {
             self.since = step;
             return false;
         }
-        step - self.since >= STALL_STEPS
+        step - self.since >= self.window
     }
 }
 
@@ -348,7 +342,8 @@ pub fn run(
         let mut max_overlap: f64 = 0.0;
         let x_start: Vec<f64> = scene.bodies.pos.iter().map(|p| p.x).collect();
         scene.ff.conservative = spec.solver.strip_rule == StripRule::Conservative;
-        let mut watch = (spec.solver.strip_rule == StripRule::Hybrid).then(StallWatch::new);
+        let mut watch = (spec.solver.strip_rule == StripRule::Hybrid)
+            .then(|| StallWatch::new(spec.solver.stall_window_steps));
         let mut conservative_from = None;
         while steps < budget {
             scene.step(Some(stress));
@@ -481,19 +476,20 @@ mod tests {
 
     #[test]
     fn a_stall_is_a_best_ratio_not_halved_over_the_window() {
-        let mut w = StallWatch::new();
+        const WINDOW: u64 = 5000;
+        let mut w = StallWatch::new(WINDOW);
         // Halving every 500 steps never stalls, however long it goes on.
         let mut r = 1.0;
         for k in 1..=20 {
             r *= 0.45;
             assert!(!w.stalled(r, 500 * k));
         }
-        // Then a ratio that falls, but by less than half, stalls STALL_STEPS after the last
+        // Then a ratio that falls, but by less than half, stalls WINDOW steps after the last
         // halving and not before.
         let last = 500 * 20;
-        for k in 1..=STALL_STEPS / 50 {
+        for k in 1..=WINDOW / 50 {
             let stalled = w.stalled(r * (1.0 - 1e-3 * k as f64), last + 50 * k);
-            assert_eq!(stalled, 50 * k >= STALL_STEPS, "step {}", last + 50 * k);
+            assert_eq!(stalled, 50 * k >= WINDOW, "step {}", last + 50 * k);
         }
     }
 

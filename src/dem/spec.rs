@@ -366,6 +366,14 @@ pub struct SolverSpec {
     /// spec that leaves it implicit does not share a cache key with results of an earlier
     /// default.
     pub strip_rule: StripRule,
+    /// Under [`StripRule::Hybrid`], the window in steps over which a stage must halve its best
+    /// unbalanced ratio; a stage that does not has stalled under the ray rule and finishes under
+    /// the conservative rule. Always written out in the canonical form, so that a change of the
+    /// default changes the cache key. The default, 5000, converged more random-fabric stages
+    /// than 2000 at 20 and 30 plates with fewer conservative steps, and 10 000 fared no better
+    /// (docs/measurements.md, sessions 28 and 29). Ignored under the other rules.
+    #[serde(deserialize_with = "whole::u64")]
+    pub stall_window_steps: u64,
     /// Worker threads for force evaluation; `None` uses the ambient rayon pool.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "whole::option_u32")]
@@ -384,6 +392,7 @@ impl Default for SolverSpec {
             friction_coefficient: 0.3,
             max_overlap_ratio: 0.02,
             strip_rule: StripRule::Hybrid,
+            stall_window_steps: 5000,
             threads: None,
         }
     }
@@ -643,6 +652,12 @@ impl JobSpec {
             "/solver/max_steps_per_stage",
             v.max_steps_per_stage,
             1,
+            1_000_000_000,
+        )?;
+        count(
+            "/solver/stall_window_steps",
+            v.stall_window_steps,
+            super::oedometer::CHECK_EVERY,
             1_000_000_000,
         )?;
         if let Some(f) = v.time_step_factor {
