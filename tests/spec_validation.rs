@@ -199,7 +199,8 @@ fn integer_fields_take_numbers_without_a_fractional_part() {
 }
 
 /// The names the command line lists and parses (`Model::name` and the like) are the spec's own:
-/// each one, set in a spec, reads back as the value it names.
+/// each one, set in a spec, reads back as the value it names, and together they are the
+/// OpenAPI enum.
 #[test]
 fn enum_names_are_the_spec_names() {
     use claydem::dem::spec::{Model, Scheme, StripRule};
@@ -215,4 +216,36 @@ fn enum_names_are_the_spec_names() {
         let json = format!(r#"{{"solver": {{"scheme": "{}"}}}}"#, k.name());
         assert_eq!(JobSpec::parse(&json).unwrap().solver.scheme, k);
     }
+    // And the lists are whole: each holds every name of the HTTP contract's enum, so a variant
+    // left out of `ALL` (and so of the command line) fails here.
+    let api: serde_yaml::Value = serde_yaml::from_str(include_str!("../api/openapi.yaml")).unwrap();
+    let schemas = &api["components"]["schemas"];
+    let solver = &schemas["JobSpec"]["properties"]["solver"]["properties"];
+    let names = |v: &serde_yaml::Value| -> Vec<String> {
+        let mut n: Vec<String> = v["enum"]
+            .as_sequence()
+            .expect("an enum")
+            .iter()
+            .map(|x| x.as_str().unwrap().to_string())
+            .collect();
+        n.sort();
+        n
+    };
+    let sorted = |v: Vec<&str>| {
+        let mut v: Vec<String> = v.into_iter().map(String::from).collect();
+        v.sort();
+        v
+    };
+    assert_eq!(
+        names(&schemas["Model"]),
+        sorted(Model::ALL.map(Model::name).to_vec())
+    );
+    assert_eq!(
+        names(&solver["strip_rule"]),
+        sorted(StripRule::ALL.map(StripRule::name).to_vec())
+    );
+    assert_eq!(
+        names(&solver["scheme"]),
+        sorted(Scheme::ALL.map(Scheme::name).to_vec())
+    );
 }
