@@ -92,6 +92,10 @@ struct BenchArgs {
     /// Seeds at the base resolution for the spread of Cc and Cs.
     #[arg(long, default_value_t = 3, requires = "speed_error")]
     seeds: u64,
+    /// Step budget per stage of the reference rung (default: the larger of the spec default and
+    /// 2.5 × --max-steps).
+    #[arg(long, requires = "speed_error")]
+    reference_max_steps: Option<u64>,
     /// Markdown report; the SVG plot is written beside it with the extension .svg.
     #[arg(
         long,
@@ -443,6 +447,7 @@ fn bench(a: BenchArgs) -> Result<(), String> {
         stages_kpa: a.stages,
         unloading_kpa: a.unloading,
         seeds: a.seeds,
+        reference_max_steps: a.reference_max_steps,
     };
     let command_line = std::iter::once("claydem".to_string())
         .chain(std::env::args().skip(1))

@@ -28,6 +28,9 @@ pub struct Options {
     pub unloading_kpa: Option<Vec<f64>>,
     /// Seeds at the base resolution for the spread (seed 1, 2, ...).
     pub seeds: u64,
+    /// Step budget per stage of the reference rung; `None`: the larger of the spec default and
+    /// the step-budget rung's, so the finest run is also the one with the most steps.
+    pub reference_max_steps: Option<u64>,
 }
 
 impl Default for Options {
@@ -38,6 +41,7 @@ impl Default for Options {
             stages_kpa: None,
             unloading_kpa: None,
             seeds: 3,
+            reference_max_steps: None,
         }
     }
 }
@@ -200,6 +204,13 @@ fn scaled(p: u32, f: f64) -> u32 {
     ((p as f64 * f).round() as u32).max(1)
 }
 
+/// The reference rung's step budget: the option's, else the larger of the spec default and
+/// `raised` (the step-budget rung's).
+fn reference_budget(opts: &Options, raised: u64) -> u64 {
+    opts.reference_max_steps
+        .unwrap_or_else(|| raised.max(crate::dem::spec::SolverSpec::default().max_steps_per_stage))
+}
+
 /// The rungs, the reference rung first and the base rung second. Knobs at their base value are
 /// not repeated (the base rung stands for them).
 pub fn ladder(opts: &Options) -> Vec<Rung> {
@@ -210,15 +221,19 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
         f(&mut spec);
         Rung { name, spec }
     };
+    let budget = base.solver.max_steps_per_stage;
+    let more = budget.saturating_mul(5) / 2;
+    let ref_budget = reference_budget(opts, more);
     let mut rungs = vec![
         with(
             format!(
-                "reference: particles ×4 ({}), tolerance 1e-5",
+                "reference: particles ×4 ({}), tolerance 1e-5, step budget {ref_budget}",
                 scaled(p, 4.0)
             ),
             &|s| {
                 s.sample.particles = scaled(p, 4.0);
                 s.solver.tolerance = 1e-5;
+                s.solver.max_steps_per_stage = ref_budget;
             },
         ),
         with(format!("base: {p} particles, {}", settings(&base)), &|_| {}),
@@ -240,8 +255,6 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
         }));
     }
     // A larger step budget: whether stages that end on the budget were near their equilibrium.
-    let budget = base.solver.max_steps_per_stage;
-    let more = budget.saturating_mul(5) / 2;
     rungs.push(with(format!("step budget ×2.5 ({more})"), &|s| {
         s.solver.max_steps_per_stage = more
     }));
@@ -621,7 +634,8 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
          Scene: model dem, 50 % montmorillonite, random fabric, seed 1, base {} particles, \
          loading {:?} kPa, unloading {:?} kPa, step budget {} per stage on every rung but the one that raises it. \
          Each rung changes one knob of the base ({}); the **reference** is a dedicated rung \
-         with particles ×4 and tolerance 1e-5, the base's other settings unchanged. Errors are \
+         with particles ×4, tolerance 1e-5 and a step budget of {} a stage, the base's other \
+         settings unchanged. Errors are \
          against the reference; \"–\" marks an index that is missing (or undefined) for that \
          run.\n\n\
          {}\n{}\n{}\n![]({svg_name})\n",
@@ -633,6 +647,7 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
         base.loading.unloading_kpa,
         base.solver.max_steps_per_stage,
         settings(&base),
+        rungs[0].spec.solver.max_steps_per_stage,
         table(&outcomes, &reference),
         spread(&seed_runs, &reference),
         notes(opts, &dem_outcomes, &reference, &seed_runs, &sizes),
@@ -749,7 +764,11 @@ mod tests {
         let reference = &rungs[0].spec;
         assert_eq!(reference.sample.particles, 160);
         assert_eq!(reference.solver.tolerance, 1e-5);
-        assert!(rungs.iter().all(|r| r.spec.solver.threads == Some(1)
+        assert_eq!(
+            reference.solver.max_steps_per_stage, 50_000,
+            "the reference has the spec default's budget, the most of any rung"
+        );
+        assert!(rungs[1..].iter().all(|r| r.spec.solver.threads == Some(1)
             && r.spec.validate().is_ok()
             && r.spec.solver.max_steps_per_stage
                 == if r.name.starts_with("step budget") {
@@ -757,6 +776,20 @@ mod tests {
                 } else {
                     100
                 }));
+        let given = Options {
+            reference_max_steps: Some(7),
+            ..opts.clone()
+        };
+        assert_eq!(ladder(&given)[0].spec.solver.max_steps_per_stage, 7);
+        let big = Options {
+            max_steps: Some(40_000),
+            ..opts.clone()
+        };
+        assert_eq!(
+            ladder(&big)[0].spec.solver.max_steps_per_stage,
+            100_000,
+            "at least the step-budget rung's"
+        );
         assert_eq!(rungs[2].spec.sample.particles, 10);
         // The base rung says what it runs, and the scheme rung runs the other scheme.
         let base = &rungs[1];
