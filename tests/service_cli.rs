@@ -440,3 +440,59 @@ fn run_trace_writes_each_stages_convergence_history() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--trace"));
 }
+
+/// `claydem bench --speed-error` end to end on a toy scale: it runs every rung and the extra
+/// seeds, and writes the report (a table row per rung, the reference's budget named) and its
+/// SVG plot beside it.
+#[test]
+fn the_speed_error_ladder_writes_its_report_and_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let md = dir.path().join("report.md");
+    let out = Command::new(BIN)
+        .args([
+            "bench",
+            "--speed-error",
+            "--base-particles",
+            "2",
+            "--max-steps",
+            "20",
+            "--reference-max-steps",
+            "30",
+            "--stages",
+            "20,100",
+            "--unloading",
+            "50",
+            "--seeds",
+            "2",
+            "--out",
+            md.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let text = std::fs::read_to_string(&md).unwrap();
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| {
+            l.starts_with("| ")
+                && l.split('|')
+                    .nth(1)
+                    .is_some_and(|c| c.trim().parse::<u32>().is_ok())
+        })
+        .collect();
+    assert_eq!(rows.len(), 18, "{text}");
+    assert!(
+        rows[0].contains("reference: particles ×4 (8), tolerance 1e-5, step budget 30"),
+        "{}",
+        rows[0]
+    );
+    assert!(text.contains("a step budget of 30 a stage"), "{text}");
+    assert!(text.contains("over 2 seeds"), "{text}");
+    let svg = std::fs::read_to_string(md.with_extension("svg")).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(200)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("[19/19]"),
+        "every rung and the extra seed ran: {err}"
+    );
+}
