@@ -102,26 +102,35 @@ fn migrate(conn: &Connection) -> StoreResult<()> {
     if has > 0 {
         return Ok(());
     }
-    conn.execute_batch(
+    // One transaction: a crash halfway leaves version 1 as it was, to be migrated again.
+    let tx = conn.unchecked_transaction()?;
+    tx.execute_batch(
         "ALTER TABLE jobs ADD COLUMN cc_estimate INTEGER; \
          ALTER TABLE jobs ADD COLUMN cs_estimate INTEGER;",
     )?;
-    let stored: Vec<(String, String)> = conn
+    let stored: Vec<(String, String)> = tx
         .prepare("SELECT id, result FROM jobs WHERE result IS NOT NULL")?
         .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
         .collect::<Result<_, _>>()?;
     for (id, json) in stored {
-        let Ok(result) = serde_json::from_str::<JobResult>(&json) else {
-            continue;
+        // A result that no longer reads as one has no curve to count: its indices are
+        // flagged as estimates, the cautious reading.
+        let (cc, cs) = match serde_json::from_str::<JobResult>(&json) {
+            Ok(result) => {
+                let (cc, cs) = crate::dem::theory::indices_of(&result.curve);
+                let estimate = |f: Option<crate::dem::result::IndexFit>| {
+                    f.is_some_and(|f| f.unconverged_points > 0)
+                };
+                (estimate(cc), estimate(cs))
+            }
+            Err(_) => (true, true),
         };
-        let (cc, cs) = crate::dem::theory::indices_of(&result.curve);
-        let estimate =
-            |f: Option<crate::dem::result::IndexFit>| f.map(|f| f.unconverged_points > 0);
-        conn.execute(
+        tx.execute(
             "UPDATE jobs SET cc_estimate = ?2, cs_estimate = ?3 WHERE id = ?1",
-            params![id, estimate(cc), estimate(cs)],
+            params![id, cc, cs],
         )?;
     }
+    tx.commit()?;
     Ok(())
 }
 
@@ -625,7 +634,7 @@ mod tests {
     /// A version-1 database's stored results get their estimate flags from their own curves:
     /// a result whose loading stages below the peak did not converge (stored before
     /// `unconverged_points` existed, so without the count) comes back with Cc an estimate and
-    /// Cs not.
+    /// Cs not; one that does not read as a result, with both flagged.
     #[test]
     fn a_version_1_database_gains_estimate_flags_counted_from_its_curves() {
         let dir = tempfile::tempdir().unwrap();
@@ -662,14 +671,29 @@ mod tests {
                 ],
             )
             .unwrap();
+            // A result of a shape this version cannot read.
+            let old = JobRecord::new(&spec, None, 0);
+            conn.execute(
+                "INSERT INTO jobs (id, status, name, model, spec, spec_hash, family_hash, \
+                 fraction, seed, created_ms, result, cc, cs) \
+                 VALUES (?1, 'succeeded', '', 'dem', ?2, ?3, ?4, 0.5, 2, 0, '{\"e\": []}', 1.7, 0.3)",
+                params![old.id, old.spec, old.spec_hash, old.family_hash],
+            )
+            .unwrap();
         }
         let store = Store::open(&path).unwrap();
         let family = super::super::job::family_hash(&spec);
         let runs = store.family_runs(&family).unwrap();
-        assert_eq!(runs.len(), 1);
+        assert_eq!(runs.len(), 2);
         let (cc, cs) = (runs[0].cc.unwrap(), runs[0].cs.unwrap());
         assert_eq!((cc.value, cc.estimate), (1.5, true));
         assert_eq!((cs.value, cs.estimate), (0.2, false));
+        let (cc, cs) = (runs[1].cc.unwrap(), runs[1].cs.unwrap());
+        assert_eq!(
+            (cc.estimate, cs.estimate),
+            (true, true),
+            "unreadable: an estimate"
+        );
         let version: i64 = store
             .lock()
             .query_row("PRAGMA user_version", [], |r| r.get(0))
