@@ -685,10 +685,13 @@ mod tests {
         let family = super::super::job::family_hash(&spec);
         let runs = store.family_runs(&family).unwrap();
         assert_eq!(runs.len(), 2);
-        let (cc, cs) = (runs[0].cc.unwrap(), runs[0].cs.unwrap());
-        assert_eq!((cc.value, cc.estimate), (1.5, true));
-        assert_eq!((cs.value, cs.estimate), (0.2, false));
-        let (cc, cs) = (runs[1].cc.unwrap(), runs[1].cs.unwrap());
+        let of = |value: f64| {
+            let r = runs.iter().find(|r| r.cc.unwrap().value == value).unwrap();
+            (r.cc.unwrap(), r.cs.unwrap())
+        };
+        let (cc, cs) = of(1.5);
+        assert_eq!((cc.estimate, cs.value, cs.estimate), (true, 0.2, false));
+        let (cc, cs) = of(1.7);
         assert_eq!(
             (cc.estimate, cs.estimate),
             (true, true),
