@@ -706,7 +706,7 @@ function showPrediction(d, fraction) {
   const src = typeof d.source === "string" ? d.source : d.source ? JSON.stringify(d.source) : "–";
   const runs = typeof d.runs === "number" && d.runs > 0 ? ` (${d.runs} DEM run${d.runs === 1 ? "" : "s"})` : "";
   const est = Math.max(Number(d.estimates?.cc) || 0, Number(d.estimates?.cs) || 0);
-  const estimate = est > 0 ? `; ${est} of them did not converge at every stage it fits: an estimate` : "";
+  const estimate = est > 0 ? `; ${est} of them an estimate (its fit spans stages that did not converge)` : "";
   text($("#p-source"), `${src}${runs}${estimate}`);
   text($("#p-error"), "");
 }
