@@ -149,15 +149,13 @@ impl Prediction {
     /// The answer at fraction `f` as the API shows it (schema `Prediction`), with the ids of
     /// the runs `refine` queued.
     pub fn to_json(&self, f: f64, jobs: &[String]) -> Value {
-        let pair =
-            |p: Option<(Option<f64>, Option<f64>)>| p.map(|(cc, cs)| json!({"cc": cc, "cs": cs}));
         json!({
             "montmorillonite_fraction": f,
             "cc": self.cc,
             "cs": self.cs,
             "source": self.source,
             "runs": self.runs,
-            "spread": pair(self.spread),
+            "spread": self.spread.map(|(cc, cs)| json!({"cc": cc, "cs": cs})),
             "estimates": self.estimates.map(|(cc, cs)| json!({"cc": cc, "cs": cs})),
             "theory": self.theory,
             "jobs": jobs,
