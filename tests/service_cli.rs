@@ -8,6 +8,15 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_claydem");
 
+/// A temporary directory holding `spec.json` with `json` in it; the directory lives as long as
+/// the returned guard.
+fn spec_file(json: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.json");
+    std::fs::write(&spec, json).unwrap();
+    (dir, spec)
+}
+
 /// Assert that a command succeeded, showing its stderr when it did not.
 fn succeeded(out: &std::process::Output) {
     assert!(
@@ -165,9 +174,7 @@ async fn predict_asks_the_server_when_given_one() {
 
 #[test]
 fn sweep_prints_the_table_as_csv() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("spec.json");
-    std::fs::write(&spec, r#"{"model": "theory"}"#).unwrap();
+    let (_dir, spec) = spec_file(r#"{"model": "theory"}"#);
     let out = Command::new(BIN)
         .args([
             "sweep",
@@ -206,14 +213,10 @@ fn sweep_prints_the_table_as_csv() {
 /// nothing.
 #[test]
 fn sweep_warns_of_indices_from_stages_that_did_not_converge() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("spec.json");
-    std::fs::write(
-        &spec,
+    let (_dir, spec) = spec_file(
         r#"{"model": "dem", "sample": {"particles": 6, "seed": 1},
             "solver": {"threads": 1, "max_steps_per_stage": 300}}"#,
-    )
-    .unwrap();
+    );
     let out = Command::new(BIN)
         .args([
             "sweep",
@@ -385,15 +388,11 @@ fn run_hash_is_the_canonical_spec_hash_and_ignores_the_name() {
 /// appears, in order, its steps rising within it up to the steps the result reports for it.
 #[test]
 fn run_trace_writes_each_stages_convergence_history() {
-    let dir = tempfile::tempdir().unwrap();
-    let spec = dir.path().join("spec.json");
-    std::fs::write(
-        &spec,
+    let (dir, spec) = spec_file(
         r#"{"model": "dem", "mixture": {"montmorillonite_fraction": 0}, "sample": {"particles": 4},
             "loading": {"stages_kpa": [20, 100], "unloading_kpa": [50]},
             "solver": {"max_steps_per_stage": 1000}}"#,
-    )
-    .unwrap();
+    );
     let trace = dir.path().join("trace.jsonl");
     let out = Command::new(BIN)
         .args(["run", "--quiet", "--trace"])
