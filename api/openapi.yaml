@@ -562,11 +562,18 @@ components:
         next_offset: { type: [integer, 'null'], description: Offset of the next page, null on the last. }
     Health:
       type: object
-      required: [status, version, workers, queue_depth, queue_capacity, running]
+      required: [status, version, solver_revision, workers, queue_depth, queue_capacity, running]
       additionalProperties: false
       properties:
         status: { const: ok }
         version: { type: string }
+        solver_revision:
+          type: integer
+          minimum: 1
+          description: >-
+            Revision of the computation, raised by every change of the solver that moves a
+            result. It is part of every spec hash, so results stored by another revision are
+            neither cache hits nor inputs of predictions.
         workers: { type: integer, minimum: 1 }
         queue_depth: { type: integer, minimum: 0 }
         queue_capacity: { type: integer, minimum: 1 }

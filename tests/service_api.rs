@@ -476,6 +476,7 @@ async fn service_routes_answer() {
     let h = t.get("/healthz", &[]).await;
     assert_eq!(h.status, 200);
     assert_eq!(h.json["status"], "ok");
+    assert_eq!(h.json["solver_revision"], claydem::dem::REVISION);
     let doc = t.get("/api/openapi.yaml", &[]).await;
     assert_eq!(doc.status, 200);
     assert_eq!(

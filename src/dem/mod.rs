@@ -21,6 +21,13 @@ pub mod vdw;
 
 use std::sync::atomic::AtomicBool;
 
+/// The revision of the computation: raised by every change that moves any number a run
+/// returns (a force law, a constant of the relaxation, the sample generator), never by one
+/// that only makes it faster bit for bit. It is part of every spec hash
+/// ([`JobSpec::canonical_hash`]), so a database written by an older solver serves none of its
+/// results as cache hits and feeds none of them into a newer solver's predictions.
+pub const REVISION: u32 = 1;
+
 pub use result::{JobResult, Progress, RunError};
 pub use spec::{JobSpec, Model, SpecError};
 

@@ -707,19 +707,37 @@ impl JobSpec {
         c
     }
 
-    /// A stable hex digest of the computation a spec asks for: SHA-256 of the canonical form's
-    /// JSON without the name (a label, not an input of the computation).
+    /// A stable hex digest of the computation a spec asks for: the [`digest`](Self::digest) of
+    /// the canonical form without the name (a label, not an input of the computation).
     pub fn canonical_hash(&self) -> String {
-        let mut c = self.canonical();
-        c.name.clear();
-        c.digest()
+        self.canonical_hash_at(crate::dem::REVISION)
     }
 
-    /// SHA-256 (hex) of this spec's JSON as it stands.
+    /// [`canonical_hash`](Self::canonical_hash) as solver revision `revision` computes it (how
+    /// the hashes of a database written by another revision are recognised).
+    pub fn canonical_hash_at(&self, revision: u32) -> String {
+        let mut c = self.canonical();
+        c.name.clear();
+        c.digest_at(revision)
+    }
+
+    /// SHA-256 (hex) of the solver's [`REVISION`](crate::dem::REVISION) and this spec's JSON
+    /// as it stands: the same spec asks a different computation of another revision.
     pub fn digest(&self) -> String {
+        self.digest_at(crate::dem::REVISION)
+    }
+
+    /// [`digest`](Self::digest) as solver revision `revision` computes it.
+    pub fn digest_at(&self, revision: u32) -> String {
         use sha2::Digest;
         let json = serde_json::to_string(self).expect("spec serializes");
-        let digest = sha2::Sha256::digest(json.as_bytes());
-        digest.iter().map(|b| format!("{b:02x}")).collect()
+        let mut hasher = sha2::Sha256::new();
+        hasher.update(format!("claydem solver revision {revision}\n"));
+        hasher.update(json.as_bytes());
+        hasher
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
     }
 }

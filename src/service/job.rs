@@ -52,11 +52,16 @@ impl Status {
 /// computation on other random samples; across fractions they are what predictions
 /// interpolate between.
 pub fn family_hash(spec: &JobSpec) -> String {
+    family_hash_at(spec, crate::dem::REVISION)
+}
+
+/// [`family_hash`] as solver revision `revision` computes it.
+pub fn family_hash_at(spec: &JobSpec, revision: u32) -> String {
     let mut c = spec.canonical();
     c.sample.seed = 0;
     c.mixture.montmorillonite_fraction = 0.0;
     c.name.clear();
-    c.digest()
+    c.digest_at(revision)
 }
 
 /// A finite number or `None`: JSON has no NaN or infinity.

@@ -551,6 +551,7 @@ async fn healthz(State(state): AppStateRef) -> Json<Value> {
     Json(json!({
         "status": "ok",
         "version": env!("CARGO_PKG_VERSION"),
+        "solver_revision": crate::dem::REVISION,
         "workers": state.queue.workers(),
         "queue_depth": state.queue.depth(),
         "queue_capacity": state.queue.capacity(),

@@ -631,6 +631,52 @@ mod tests {
         interruptions INTEGER NOT NULL DEFAULT 0, result TEXT, error TEXT, cc REAL, cs REAL);
         PRAGMA user_version = 1;";
 
+    /// A succeeded DEM run stored by an earlier solver revision (its hashes computed at that
+    /// revision) is neither served as a cache hit nor counted in its family's predictions, while
+    /// the same run stored by this revision is both.
+    #[test]
+    fn runs_of_another_solver_revision_are_neither_cache_hits_nor_family_runs() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("rev.db")).unwrap();
+        let spec = JobSpec::parse(r#"{"model": "dem", "sample": {"particles": 5}}"#).unwrap();
+        let done = |job: &JobRecord| {
+            store.insert(job).unwrap();
+            let outcome = Outcome {
+                status: Status::Succeeded,
+                result: Some("{}".into()),
+                error: None,
+                cc: Some(Index {
+                    value: 1.5,
+                    estimate: false,
+                }),
+                cs: Some(Index {
+                    value: 0.2,
+                    estimate: false,
+                }),
+                event_seq: 1,
+                finished_ms: 1,
+            };
+            store.finish(&job.id, &outcome).unwrap();
+        };
+        let mut old = JobRecord::new(&spec, None, 0);
+        let earlier = crate::dem::REVISION - 1;
+        old.spec_hash = spec.canonical_hash_at(earlier);
+        old.family_hash = super::super::job::family_hash_at(&spec, earlier);
+        assert_ne!(old.spec_hash, spec.canonical_hash());
+        done(&old);
+        let hash = spec.canonical_hash();
+        let family = super::super::job::family_hash(&spec);
+        assert_eq!(store.succeeded_with_hash(&hash).unwrap(), None);
+        assert!(store.family_runs(&family).unwrap().is_empty());
+        let new = JobRecord::new(&spec, None, 0);
+        done(&new);
+        assert_eq!(
+            store.succeeded_with_hash(&hash).unwrap().unwrap().id,
+            new.id
+        );
+        assert_eq!(store.family_runs(&family).unwrap().len(), 1);
+    }
+
     /// A version-1 database's stored results get their estimate flags from their own curves:
     /// a result whose loading stages below the peak did not converge (stored before
     /// `unconverged_points` existed, so without the count) comes back with Cc an estimate and
