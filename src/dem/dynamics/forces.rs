@@ -21,6 +21,7 @@ use rayon::prelude::*;
 
 use super::bodies::{Bodies, Bond, Cell};
 use super::contact::{contact, ContactForces, ContactOut};
+use super::layout::Layouts;
 use super::neighbours::Interactions;
 use super::stiffness::Sym2;
 use super::strip::{body_pass, BodyOut, PassScratch, NO_REACTION};
@@ -128,6 +129,8 @@ pub struct Forces {
     /// The forces of each pair in contact, by pair (the others' entries are stale and unread).
     contact_forces: Vec<ContactForces>,
     sums: Vec<BodySum>,
+    /// The conservative rule's strips of every body, kept while the bodies stay the same.
+    layouts: Layouts,
     /// Pose of every segment this evaluation (axis vectors computed once per step).
     segs: Vec<Segment>,
 }
@@ -156,10 +159,14 @@ impl Forces {
             self.inbox.resize_with(m, || AtomicU32::new(NO_REACTION));
         }
         let inbox: &[AtomicU32] = &self.inbox;
+        if ff.conservative {
+            self.layouts.update(bodies, ff.fringe_strips);
+        }
+        let layouts = &self.layouts;
         self.outs.par_iter_mut().enumerate().for_each_init(
             PassScratch::default,
             |scratch, (i, out)| {
-                let scene = (bodies, segs, cell, tables, ff, inter_ro);
+                let scene = (bodies, layouts, segs, cell, tables, ff, inter_ro);
                 if ff.conservative {
                     body_pass::<true>(i, scene, energy, scratch, inbox, out);
                 } else {

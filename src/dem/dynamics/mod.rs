@@ -7,6 +7,7 @@ pub mod energy;
 pub mod forces;
 mod fringe;
 pub mod integrate;
+mod layout;
 pub mod neighbours;
 pub mod stiffness;
 mod strip;

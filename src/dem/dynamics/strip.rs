@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 use super::bodies::{Bodies, Cell};
 use super::forces::ForceField;
-use super::fringe::{Fringe, Hat};
+use super::layout::{Layout, Layouts};
 use super::neighbours::{Interactions, Neighbour};
 use super::stiffness::Sym2;
 use crate::dem::geometry::segment::{cross, Facing, Segment, V2};
@@ -65,14 +65,15 @@ enum Target {
 pub(super) const NO_REACTION: u32 = u32::MAX;
 
 /// Scratch of one thread's body passes: the facings of the body being passed, the [`SLOTS`]
-/// nearest hits of each strip (as [`Offer`]s into those facings), each strip's capacity, and
+/// nearest hits of each strip (as [`Offer`]s into those facings), each strip's capacity under
+/// the ray rule (1), and
 /// where in [`BodyOut::reactions`] the reaction on each neighbour entry is (or
 /// [`NO_REACTION`]).
 #[derive(Debug, Default)]
 pub(super) struct PassScratch {
     facings: Vec<FacingRec>,
     best: Vec<Offer>,
-    caps: Vec<f64>,
+    ray_caps: Vec<f64>,
     slot: Vec<u32>,
 }
 
@@ -134,9 +135,11 @@ impl Offer {
     }
 }
 
-/// What one body's pass reads: bodies, their segments, cell, tables, laws, neighbour list.
+/// What one body's pass reads: bodies, their conservative-rule strip layouts, their segments,
+/// cell, tables, laws, neighbour list.
 type SceneRef<'a> = (
     &'a Bodies,
+    &'a Layouts,
     &'a [Segment],
     &'a Cell,
     &'a PairTables,
@@ -438,12 +441,12 @@ fn offer(slots: &mut [Offer], h: Offer) {
 /// ray rule's pass ran about 30 % slower (the same results bit for bit).
 pub(super) fn body_pass<const CONS: bool>(
     i: usize,
-    (bodies, segs, cell, tables, ff, inter): SceneRef,
+    (bodies, layouts, segs, cell, tables, ff, inter): SceneRef,
     energy: bool,
     PassScratch {
         facings,
         best,
-        caps,
+        ray_caps,
         slot,
     }: &mut PassScratch,
     inbox: &[AtomicU32],
@@ -468,55 +471,27 @@ pub(super) fn body_pass<const CONS: bool>(
     out.potential = 0.0;
     let si = segs[i];
     let (u, nrm) = (si.axis, si.normal());
-    let a = si.half_len;
-    let k_face = bodies.strips[i] as usize;
-    let ds = 2.0 * a / k_face as f64;
-    // The conservative rule weighs the face by ψ (a ramp at free ends, joined segments' ψ
-    // adding up across joints, its strips running on past a joint over half the ramp, the
-    // whole raised so that the plate's ψ integrates to its length); the ray rule keeps the
-    // sharp face.
-    let plate = bodies.plate[i];
-    let joint_lo = i > 0 && bodies.plate[i - 1] == plate;
-    let joint_hi = i + 1 < bodies.len() && bodies.plate[i + 1] == plate;
-    let fringe = if CONS {
-        // The plate's segments are consecutive bodies.
-        let first = (0..i)
-            .rev()
-            .take_while(|&s| bodies.plate[s] == plate)
-            .last()
-            .unwrap_or(i);
-        let plate_len = (first..bodies.len())
-            .take_while(|&s| bodies.plate[s] == plate)
-            .map(|s| 2.0 * bodies.half_len[s])
-            .sum();
-        Fringe::new(a, ff.fringe_strips * ds, joint_lo, joint_hi, plate_len)
+    // Under the conservative rule the strips and their capacities (each strip's share of the
+    // face) come from the run's layouts; under the ray rule the face is sharp and every
+    // strip's capacity is 1.
+    let (layout, caps): (Layout, &[f64]) = if CONS {
+        let (l, c) = layouts.get(i);
+        (*l, c)
     } else {
-        Fringe::new(a, 0.0, false, false, 2.0 * a)
+        let l = Layout::of(i, bodies, 0.0, false);
+        ray_caps.clear();
+        ray_caps.resize(l.k, 1.0);
+        (l, ray_caps)
     };
-    let n_lo = ((-a - fringe.lo) / ds - 1e-9).ceil().max(0.0) as usize;
-    let n_hi = ((fringe.hi - a) / ds - 1e-9).ceil().max(0.0) as usize;
-    let k = n_lo + k_face + n_hi;
-    let x_start = -a - n_lo as f64 * ds;
-    // Under the conservative rule strip s stands for the hat φ_s around its centre (the
-    // energy density interpolated between centres) weighed by ψ; under the ray rule, for its
-    // own length of a sharp face.
-    let cons = CONS;
-    let hat = |s: usize| Hat {
-        c: x_start + (s as f64 + 0.5) * ds,
+    let Layout {
+        fringe,
+        k,
         ds,
-        first: s == 0,
-        last: s + 1 == k,
-    };
-    // Each strip's capacity, its share of the face (exactly 1 under the ray rule), read by the
-    // walls' offers and by the screening of every strip.
-    caps.clear();
-    caps.extend((0..k).map(|s| {
-        if cons {
-            fringe.weighted(f64::NEG_INFINITY, f64::INFINITY, &hat(s)) / ds
-        } else {
-            1.0
-        }
-    }));
+        x_start,
+        ..
+    } = layout;
+    let cons = CONS;
+    let hat = |s: usize| layout.hat(s);
     best.clear();
     // Hits kept and ranked a strip: two under the ray rule, all [`SLOTS`] under the
     // conservative one.
