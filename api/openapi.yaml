@@ -714,7 +714,7 @@ components:
           type: array
           items:
             type: object
-            required: [id, montmorillonite_fraction, seed, status, cc, cs]
+            required: [id, montmorillonite_fraction, seed, status, cc, cs, cc_estimate, cs_estimate]
             additionalProperties: false
             properties:
               id: { type: string, format: uuid }
@@ -723,6 +723,12 @@ components:
               status: { enum: [queued, running, succeeded, failed, cancelled, deleted] }
               cc: { type: [number, 'null'] }
               cs: { type: [number, 'null'] }
+              cc_estimate:
+                type: [boolean, 'null']
+                description: Whether this run's Cc fits stages that did not converge (null without a Cc).
+              cs_estimate:
+                type: [boolean, 'null']
+                description: Whether this run's Cs fits stages that did not converge (null without a Cs).
     SweepProgressEvent:
       description: Data of a sweep's SSE `progress` event.
       type: object

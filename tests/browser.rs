@@ -756,6 +756,58 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
         )
         .await;
         eprintln!("predict at 0.6: {shown}");
+        // A prediction whose runs include estimates says so: the server's answer for 0.7,
+        // with its estimate counts replaced on the way to the page (a live run that misses
+        // stages would take minutes), must show the larger count beside the source.
+        js(
+            c,
+            "if (!window.realFetch) { window.realFetch = window.fetch; } \
+             window.fetch = async (url, opts) => { \
+               const r = await window.realFetch(url, opts); \
+               if (!String(url).includes('/api/predict')) return r; \
+               const d = await r.json(); \
+               d.source = 'dem'; d.runs = 3; d.estimates = {cc: 2, cs: 1}; \
+               return new Response(JSON.stringify(d), \
+                 {status: r.status, headers: {'content-type': 'application/json'}}); \
+             }; \
+             const s = document.querySelector('#p-fraction'); s.value = '0.7'; \
+             s.dispatchEvent(new Event('input', {bubbles: true})); return true",
+        )
+        .await;
+        let flagged = wait_js(
+            c,
+            "document.querySelector('.predict-out').dataset.fraction === '0.7' \
+             && document.querySelector('#p-source').textContent",
+            short,
+            "a prediction for fraction 0.7",
+        )
+        .await;
+        let flagged = flagged.as_str().unwrap_or("").to_string();
+        assert!(
+            flagged.starts_with("dem (3 DEM runs)")
+                && flagged.contains("2 of them an estimate")
+                && flagged.contains("did not converge"),
+            "estimate counts not shown: {flagged:?}"
+        );
+        eprintln!("predict with estimates: {flagged}");
+        js(
+            c,
+            "window.fetch = window.realFetch; \
+             const s = document.querySelector('#p-fraction'); s.value = '0.6'; \
+             s.dispatchEvent(new Event('input', {bubbles: true})); return true",
+        )
+        .await;
+        let source = shown[1].as_str().unwrap_or("").replace('\'', "\\'");
+        wait_js(
+            c,
+            &format!(
+                "document.querySelector('.predict-out').dataset.fraction === '0.6' \
+                 && document.querySelector('#p-source').textContent === '{source}'"
+            ),
+            short,
+            "the prediction for 0.6 again, as the server gives it",
+        )
+        .await;
         // Refine queues a DEM run at that fraction; it shows up in the job list.
         c.find(Locator::Css("#p-refine"))
             .await

@@ -55,6 +55,11 @@ async fn a_sweep_tabulates_mean_and_spread_per_fraction_beside_the_theory() {
         assert!(approx(&row["cc"]["mean"], &row["theory"]["cc"]), "{row}");
         assert!(approx(&row["cs"]["mean"], &row["theory"]["cs"]), "{row}");
     }
+    for job in sweep["jobs"].as_array().unwrap() {
+        let flagged = job["seed"] == UNCONVERGED_SEED;
+        assert_eq!(job["cc_estimate"], flagged, "{job}");
+        assert_eq!(job["cs_estimate"], flagged, "{job}");
+    }
     let csv = t.get("/api/sweeps/{id}/table.csv", &[&id]).await;
     assert_eq!(csv.status, 200);
     let lines: Vec<&str> = csv.text.lines().collect();

@@ -309,6 +309,8 @@ fn build_view(sweep: &SweepRecord, members: &[Member]) -> View {
             "status": m.status.map_or("deleted", Status::as_str),
             "cc": m.cc.map(|i| i.value),
             "cs": m.cs.map(|i| i.value),
+            "cc_estimate": m.cc.map(|i| i.estimate),
+            "cs_estimate": m.cs.map(|i| i.estimate),
         })).collect::<Vec<_>>(),
     });
     View {
