@@ -22,56 +22,112 @@ pub struct Row {
     pub rebuilds: u64,
 }
 
-/// Run `steps` relaxation steps of a random 50 % mixture with `particles` plates on `threads`
-/// under `scheme` (at that scheme's default time-step factor) and the strip rule `rule`, after
-/// the first step (which builds the neighbour list) and `warmup` more, none of them timed.
-/// Without a warm-up the steps are those of the loose placement falling into its first stage,
-/// when plates move by the displacement cap and the list is rebuilt every few steps; a stage
-/// spends most of its steps later, settling slowly.
-pub fn throughput(
-    particles: u32,
+/// A random 50 % mixture with `particles` plates on its own pool of `threads`, under `scheme`
+/// (at that scheme's default time-step factor) and the strip rule `rule`, loaded by the first
+/// stage's stress, stepped in timed windows.
+struct Sample {
+    pool: rayon::ThreadPool,
+    scene: Scene,
+    stress: f64,
     threads: usize,
-    steps: u64,
-    warmup: u64,
-    scheme: Scheme,
-    rule: StripRule,
-) -> Result<Row, String> {
-    let mut spec = JobSpec {
-        model: Model::Dem,
-        ..JobSpec::default()
-    };
-    spec.sample.particles = particles;
-    spec.solver.scheme = scheme;
-    spec.solver.strip_rule = rule;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| e.to_string())?;
-    pool.install(|| {
-        let (mut scene, _) = Scene::build(&spec).map_err(|e| e.to_string())?;
-        let stress = spec.loading.stages_kpa[0] * 1e3;
-        for _ in 0..=warmup {
-            scene.step(Some(stress));
-        }
-        let builds0 = scene.inter.builds;
-        let start = Instant::now();
-        let mut evals = 0u64;
-        for _ in 0..steps {
-            scene.step(Some(stress));
-            evals += scene.forces.pair_evaluations;
-        }
-        let seconds = start.elapsed().as_secs_f64();
-        let n = scene.bodies.len();
-        Ok(Row {
-            segments: n,
+}
+
+impl Sample {
+    fn new(
+        particles: u32,
+        threads: usize,
+        scheme: Scheme,
+        rule: StripRule,
+    ) -> Result<Self, String> {
+        let mut spec = JobSpec {
+            model: Model::Dem,
+            ..JobSpec::default()
+        };
+        spec.sample.particles = particles;
+        spec.solver.scheme = scheme;
+        spec.solver.strip_rule = rule;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| e.to_string())?;
+        let (scene, _) = pool
+            .install(|| Scene::build(&spec))
+            .map_err(|e| e.to_string())?;
+        Ok(Sample {
+            pool,
+            scene,
+            stress: spec.loading.stages_kpa[0] * 1e3,
             threads,
+        })
+    }
+
+    /// `steps` untimed steps.
+    fn advance(&mut self, steps: u64) {
+        let (scene, stress) = (&mut self.scene, self.stress);
+        self.pool.install(|| {
+            for _ in 0..steps {
+                scene.step(Some(stress));
+            }
+        });
+    }
+
+    /// `steps` timed steps, as a row.
+    fn window(&mut self, steps: u64) -> Row {
+        let (scene, stress) = (&mut self.scene, self.stress);
+        let builds0 = scene.inter.builds;
+        let (seconds, evals) = self.pool.install(|| {
+            let start = Instant::now();
+            let mut evals = 0u64;
+            for _ in 0..steps {
+                scene.step(Some(stress));
+                evals += scene.forces.pair_evaluations;
+            }
+            (start.elapsed().as_secs_f64(), evals)
+        });
+        let n = scene.bodies.len();
+        Row {
+            segments: n,
+            threads: self.threads,
             steps,
             seconds,
             segment_steps_per_s: (n as u64 * steps) as f64 / seconds,
             pair_evals_per_s: evals as f64 / seconds,
             rebuilds: scene.inter.builds - builds0,
-        })
-    })
+        }
+    }
+}
+
+/// One sample of `particles` plates on 1 and on 2 threads: the first step (which builds the
+/// neighbour list) and `warmup` more untimed, then `repeats` windows of `steps` steps each, the
+/// two thread counts taking turns window by window so that a slow spell of the machine falls on
+/// both. The runs are deterministic, so window w does the same work on both thread counts (but
+/// not the same as window w + 1: the list rebuilds come and go); the rows are those of the one
+/// window that took least time on both together, the least disturbed by the machine
+/// (interruptions only ever lengthen a window).
+/// Without a warm-up the steps are those of the loose placement falling into its first stage,
+/// when plates move by the displacement cap and the list is rebuilt every few steps; a stage
+/// spends most of its steps later, settling slowly.
+pub fn throughput(
+    particles: u32,
+    steps: u64,
+    warmup: u64,
+    repeats: u32,
+    scheme: Scheme,
+    rule: StripRule,
+) -> Result<(Row, Row), String> {
+    let mut one = Sample::new(particles, 1, scheme, rule)?;
+    let mut two = Sample::new(particles, 2, scheme, rule)?;
+    one.advance(1 + warmup);
+    two.advance(1 + warmup);
+    let mut best: Option<(Row, Row)> = None;
+    for _ in 0..repeats.max(1) {
+        let pair = (one.window(steps), two.window(steps));
+        let total = |(a, b): &(Row, Row)| a.seconds + b.seconds;
+        if best.as_ref().is_none_or(|b| total(&pair) < total(b)) {
+            best = Some(pair);
+        }
+    }
+    best.ok_or_else(|| "no window was timed".to_string())
 }
 
 /// Least-squares slope of ln(cost per step) against ln(N).
@@ -93,19 +149,19 @@ pub fn report(
     particle_counts: &[u32],
     steps: u64,
     warmup: u64,
+    repeats: u32,
     scheme: Scheme,
     rule: StripRule,
 ) -> Result<String, String> {
     let name = format!("{scheme:?}").to_lowercase();
     let rule_name = format!("{rule:?}").to_lowercase();
     let mut out = format!(
-        "Relaxation scheme: {name}; strip rule: {rule_name}; {steps} steps timed after 1 + {warmup} untimed.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+        "Relaxation scheme: {name}; strip rule: {rule_name}; 1 + {warmup} steps untimed, then {repeats} windows of {steps} steps, 1 and 2 threads taking turns; each size's rows are its window that took least time on both.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();
     for &p in particle_counts {
-        let r1 = throughput(p, 1, steps, warmup, scheme, rule)?;
-        let r2 = throughput(p, 2, steps, warmup, scheme, rule)?;
+        let (r1, r2) = throughput(p, steps, warmup, repeats, scheme, rule)?;
         for r in [r1, r2] {
             out.push_str(&format!(
                 "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} |\n",
@@ -131,4 +187,36 @@ pub fn report(
         out.push_str(&format!("2-thread speedup at {n} segments: {s:.2}\n"));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A toy sweep: one row per thread count, both of the same sample, every figure finite and
+    /// positive, and the windows named in the header.
+    #[test]
+    fn the_throughput_table_has_a_row_per_thread_count_of_one_sample() {
+        let (one, two) = throughput(4, 3, 2, 2, Scheme::Cundall, StripRule::Hybrid).unwrap();
+        assert_eq!((one.threads, two.threads), (1, 2));
+        assert_eq!(one.segments, two.segments);
+        // One window of one deterministic run: the same rebuilds on both thread counts.
+        assert_eq!(one.rebuilds, two.rebuilds);
+        for r in [one, two] {
+            assert_eq!(r.steps, 3);
+            for x in [r.seconds, r.segment_steps_per_s, r.pair_evals_per_s] {
+                assert!(x.is_finite() && x > 0.0, "{r:?}");
+            }
+        }
+        let md = report(&[4, 8], 3, 0, 2, Scheme::Cundall, StripRule::Ray).unwrap();
+        assert!(md.contains("2 windows of 3 steps"), "{md}");
+        assert_eq!(
+            md.lines()
+                .filter(|l| l.starts_with("| ") && !l.starts_with("| segments"))
+                .count(),
+            4,
+            "{md}"
+        );
+        assert!(md.contains("Fitted exponent"), "{md}");
+    }
 }

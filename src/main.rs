@@ -68,6 +68,11 @@ struct BenchArgs {
     /// most steps.
     #[arg(long, default_value_t = 0, conflicts_with = "speed_error")]
     warmup: u64,
+    /// Timed windows of --steps steps per size (throughput), 1 and 2 threads taking turns; the
+    /// window that took least time on both is reported, as spells of slowness of the machine
+    /// only ever lengthen a window.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "speed_error")]
+    repeats: u32,
     /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
     #[arg(long, value_parser = spec_enum(&Scheme::ALL, Scheme::name), conflicts_with = "speed_error")]
     scheme: Option<Scheme>,
@@ -435,7 +440,7 @@ fn bench(a: BenchArgs) -> Result<(), String> {
     if !a.speed_error {
         let scheme = a.scheme.unwrap_or_default();
         let rule = a.strip_rule.unwrap_or(SolverSpec::default().strip_rule);
-        return claydem::bench::report(&a.particles, a.steps, a.warmup, scheme, rule)
+        return claydem::bench::report(&a.particles, a.steps, a.warmup, a.repeats, scheme, rule)
             .map(|t| println!("{t}"));
     }
     if a.seeds == 0 {
