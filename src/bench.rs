@@ -119,10 +119,10 @@ pub fn throughput(
     let mut two = Sample::new(particles, 2, scheme, rule)?;
     one.advance(1 + warmup);
     two.advance(1 + warmup);
+    let total = |(a, b): &(Row, Row)| a.seconds + b.seconds;
     let mut best: Option<(Row, Row)> = None;
     for _ in 0..repeats.max(1) {
         let pair = (one.window(steps), two.window(steps));
-        let total = |(a, b): &(Row, Row)| a.seconds + b.seconds;
         if best.as_ref().is_none_or(|b| total(&pair) < total(b)) {
             best = Some(pair);
         }

@@ -6,50 +6,55 @@
 use super::bodies::Bodies;
 use super::fringe::{Fringe, Hat};
 
-/// The strips of one body: its face weight ψ, the strips that run on past its face ends (`n_lo`
-/// below, the rest above), `k` strips in all of width `ds` (m) from `x_start` (m, along the
-/// axis from the centre).
+/// The strips of one body: its face weight ψ and `k` strips of width `ds` (m) from `x_start`
+/// (m, along the axis from the centre), which lies before the face's own end where strips run
+/// on past it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Layout {
     pub(super) fringe: Fringe,
-    pub(super) n_lo: usize,
     pub(super) k: usize,
     pub(super) ds: f64,
     pub(super) x_start: f64,
 }
 
 impl Layout {
-    /// Body i's strips: under the conservative rule (`cons`) a face weighed by ψ with ramps of
+    /// Body i's strips under the ray rule: the sharp face, its own strips only.
+    pub(super) fn sharp(i: usize, bodies: &Bodies) -> Layout {
+        let a = bodies.half_len[i];
+        let k = bodies.strips[i] as usize;
+        Layout {
+            fringe: Fringe::new(a, 0.0, false, false, 2.0 * a),
+            k,
+            ds: 2.0 * a / k as f64,
+            x_start: -a,
+        }
+    }
+
+    /// Body i's strips under the conservative rule: a face weighed by ψ with ramps of
     /// `fringe_strips` strips at free ends and its strips running on past a joint over half the
-    /// ramp, the whole raised so that the plate's ψ integrates to its length; under the ray rule
-    /// the sharp face.
-    pub(super) fn of(i: usize, bodies: &Bodies, fringe_strips: f64, cons: bool) -> Layout {
+    /// ramp, the whole raised so that the plate's ψ integrates to its length.
+    pub(super) fn conservative(i: usize, bodies: &Bodies, fringe_strips: f64) -> Layout {
         let a = bodies.half_len[i];
         let k_face = bodies.strips[i] as usize;
         let ds = 2.0 * a / k_face as f64;
         let plate = bodies.plate[i];
         let joint_lo = i > 0 && bodies.plate[i - 1] == plate;
         let joint_hi = i + 1 < bodies.len() && bodies.plate[i + 1] == plate;
-        let fringe = if cons {
-            // The plate's segments are consecutive bodies.
-            let first = (0..i)
-                .rev()
-                .take_while(|&s| bodies.plate[s] == plate)
-                .last()
-                .unwrap_or(i);
-            let plate_len = (first..bodies.len())
-                .take_while(|&s| bodies.plate[s] == plate)
-                .map(|s| 2.0 * bodies.half_len[s])
-                .sum();
-            Fringe::new(a, fringe_strips * ds, joint_lo, joint_hi, plate_len)
-        } else {
-            Fringe::new(a, 0.0, false, false, 2.0 * a)
-        };
+        // The plate's segments are consecutive bodies.
+        let first = (0..i)
+            .rev()
+            .take_while(|&s| bodies.plate[s] == plate)
+            .last()
+            .unwrap_or(i);
+        let plate_len = (first..bodies.len())
+            .take_while(|&s| bodies.plate[s] == plate)
+            .map(|s| 2.0 * bodies.half_len[s])
+            .sum();
+        let fringe = Fringe::new(a, fringe_strips * ds, joint_lo, joint_hi, plate_len);
         let n_lo = ((-a - fringe.lo) / ds - 1e-9).ceil().max(0.0) as usize;
         let n_hi = ((fringe.hi - a) / ds - 1e-9).ceil().max(0.0) as usize;
         Layout {
             fringe,
-            n_lo,
             k: n_lo + k_face + n_hi,
             ds,
             x_start: -a - n_lo as f64 * ds,
@@ -102,7 +107,7 @@ impl Layouts {
         self.start.clear();
         self.caps.clear();
         for i in 0..n {
-            let l = Layout::of(i, bodies, fringe_strips, true);
+            let l = Layout::conservative(i, bodies, fringe_strips);
             self.start.push(self.caps.len());
             self.caps.extend((0..l.k).map(|s| {
                 l.fringe

@@ -478,7 +478,7 @@ pub(super) fn body_pass<const CONS: bool>(
         let (l, c) = layouts.get(i);
         (*l, c)
     } else {
-        let l = Layout::of(i, bodies, 0.0, false);
+        let l = Layout::sharp(i, bodies);
         ray_caps.clear();
         ray_caps.resize(l.k, 1.0);
         (l, ray_caps)
@@ -488,7 +488,6 @@ pub(super) fn body_pass<const CONS: bool>(
         k,
         ds,
         x_start,
-        ..
     } = layout;
     let cons = CONS;
     let hat = |s: usize| layout.hat(s);
