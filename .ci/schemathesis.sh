@@ -48,6 +48,8 @@ for _ in $(seq 100); do
 done
 [ -n "$url" ] || { echo "the server did not start" >&2; cat "$work/server.log"; exit 1; }
 echo "schemathesis $version against $url"
+# The hooks queue a job of their own to cancel (.ci/schemathesis_hooks.py).
+export CLAYDEM_URL=$url CLAYDEM_TOKEN=$token
 
 status=0
 timeout 170 "$venv/bin/schemathesis" --config-file .ci/schemathesis.toml run api/openapi.yaml \

@@ -15,18 +15,30 @@ variables as the server:
   (the contract allows up to 1e9 steps per stage, the server up to `--max-steps-per-stage`,
   and a stage of 50 000 steps, the default, takes seconds even on 20 plates), so the single
   worker drains the queue during the run instead of spending it on one job. Theory jobs and
-  negative cases are left as generated.
+  negative cases are left as generated. It also points the positive cancel cases of the
+  examples, coverage and fuzzing phases at a job it queues itself, just before the first of
+  them: a DEM run of 20 plates at the default budget (about a minute), so it is still queued
+  or running when it is cancelled (200, or 202 while it winds down); the cases after that meet
+  a cancelled job (409). Generated ids are all 404, and a stateful scenario's own job (whose id
+  its link supplies, left alone here) has mostly finished by the time it is cancelled (409), so
+  without it a run could end without a single cancel that stopped a job.
 """
 
+import json
 import os
+import urllib.error
+import urllib.request
 
 import schemathesis
 from schemathesis import GenerationMode
+from schemathesis.generation.meta import TestPhase
 
 MAX_PARTICLES = int(os.environ["CLAYDEM_MAX_PARTICLES"])
 MAX_STAGES = int(os.environ["CLAYDEM_MAX_STAGES"])
 MAX_STEPS_PER_STAGE = int(os.environ["CLAYDEM_MAX_STEPS_PER_STAGE"])
 QUEUE_CAPACITY = int(os.environ["CLAYDEM_QUEUE_CAPACITY"])
+URL = os.environ["CLAYDEM_URL"]
+TOKEN = os.environ["CLAYDEM_TOKEN"]
 # Step budget of a stage in the positive DEM jobs this run submits.
 MAX_STEPS = min(int(os.environ.get("SCHEMATHESIS_MAX_STEPS_PER_STAGE", "20")), MAX_STEPS_PER_STAGE)
 
@@ -120,6 +132,28 @@ def _short(spec):
     return spec
 
 
+_cancel_job = None
+
+
+def _job_to_cancel():
+    """The id of the job the cancel cases stop, queued on first use; None while the queue is full."""
+    global _cancel_job
+    if _cancel_job is None:
+        spec = {"name": "schemathesis: a job to cancel", "model": "dem", "sample": {"particles": 20}}
+        request = urllib.request.Request(
+            URL + "/api/jobs",
+            data=json.dumps(spec).encode(),
+            headers={"Content-Type": "application/json", "Authorization": "Bearer " + TOKEN},
+        )
+        try:
+            with urllib.request.urlopen(request, timeout=10) as response:
+                _cancel_job = json.load(response)["id"]
+        except urllib.error.HTTPError as error:
+            if error.code != 503:
+                raise
+    return _cancel_job
+
+
 @schemathesis.hook
 def map_case(ctx, case):
     if case.meta is None or case.meta.generation.mode != GenerationMode.POSITIVE:
@@ -129,6 +163,10 @@ def map_case(ctx, case):
         case.body = _short(case.body)
     elif label == "POST /api/sweeps" and isinstance(case.body, dict):
         case.body = {**case.body, "base": _short(case.body.get("base", {}))}
+    elif label == "POST /api/jobs/{id}/cancel" and case.meta.phase.name != TestPhase.STATEFUL:
+        job = _job_to_cancel()
+        if job is not None:
+            case.path_parameters = {**(case.path_parameters or {}), "id": job}
     elif label == "GET /api/predict" and case.query and str(case.query.get("refine")).lower() == "true":
         case.query = {**case.query, "solver.max_steps_per_stage": MAX_STEPS}
     return case
