@@ -933,11 +933,11 @@ components:
           type: object
           additionalProperties: false
           properties:
-            scheme: { enum: [fire, cundall], description: 'Relaxation scheme; default cundall.' }
+            scheme: { enum: [fire, cundall, adaptive], description: 'Relaxation scheme; default adaptive (Cundall damping whose coefficient eases from `damping` toward 0.3 while the bodies move with their forces); cundall is plain Cundall damping at `damping`.' }
             damping: { type: number, minimum: 0, maximum: 0.99 }
             tolerance: { type: number, minimum: 1.0e-9, maximum: 0.5 }
             max_steps_per_stage: { type: integer, minimum: 1, maximum: 1000000000, description: 'Step budget of each stage (default 50000); at most the server''s `max_steps_per_stage` (`claydem serve --max-steps-per-stage`, default 200000), else 422 with `limit`.' }
-            time_step_factor: { type: [number, 'null'], minimum: 1.0e-3, maximum: 1, description: 'Fraction of the critical step; absent or null, the scheme''s own (0.35 cundall, 0.2 fire).' }
+            time_step_factor: { type: [number, 'null'], minimum: 1.0e-3, maximum: 1, description: 'Fraction of the critical step; absent or null, the scheme''s own (0.35 adaptive and cundall, 0.2 fire).' }
             strips_per_face: { type: [integer, 'null'], minimum: 1, maximum: 1000 }
             friction_coefficient: { type: number, minimum: 0, maximum: 10 }
             max_overlap_ratio: { type: number, minimum: 1.0e-4, maximum: 0.5 }

@@ -30,6 +30,7 @@ const WORDS: &[&str] = &[
     "periodic",
     "fire",
     "cundall",
+    "adaptive",
     "constant_charge",
     "constant_potential",
     "NaN",

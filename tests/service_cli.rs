@@ -479,7 +479,7 @@ fn the_speed_error_ladder_writes_its_report_and_plot() {
                     .is_some_and(|c| c.trim().parse::<u32>().is_ok())
         })
         .collect();
-    assert_eq!(rows.len(), 18, "{text}");
+    assert_eq!(rows.len(), 19, "{text}");
     assert!(
         rows[0].contains("reference: particles ×4 (8), tolerance 1e-5, step budget 30"),
         "{}",
@@ -491,7 +491,7 @@ fn the_speed_error_ladder_writes_its_report_and_plot() {
     assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(200)]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("[19/19]"),
+        err.contains("[20/20]"),
         "every rung and the extra seed ran: {err}"
     );
 }

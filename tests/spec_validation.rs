@@ -88,7 +88,12 @@ fn canonical_form_ignores_explicit_defaults() {
     let hash = |t: &str| JobSpec::parse(t).unwrap().canonical_hash();
     assert_eq!(
         a.canonical_hash(),
-        hash(r#"{"solver": {"scheme": "cundall", "time_step_factor": 0.35}}"#)
+        hash(r#"{"solver": {"scheme": "adaptive", "time_step_factor": 0.35}}"#)
+    );
+    // Plain Cundall damping is another scheme, so its results are cached apart.
+    assert_ne!(
+        a.canonical_hash(),
+        hash(r#"{"solver": {"scheme": "cundall"}}"#)
     );
     assert_eq!(
         hash(r#"{"solver": {"scheme": "fire"}}"#),

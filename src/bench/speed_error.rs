@@ -190,6 +190,7 @@ pub fn settings(s: &JobSpec) -> String {
         });
     let scheme = match s.solver.scheme {
         Scheme::Cundall => "Cundall damping",
+        Scheme::Adaptive => "adaptive Cundall damping",
         Scheme::Fire => "FIRE",
     };
     format!(
@@ -266,15 +267,15 @@ pub fn ladder(opts: &Options) -> Vec<Rung> {
             s.solver.time_step_factor = Some(dt)
         }));
     }
-    // The other relaxation scheme, at its own default time-step factor.
-    let other = match base.solver.scheme {
-        Scheme::Cundall => Scheme::Fire,
-        Scheme::Fire => Scheme::Cundall,
-    };
-    rungs.push(with(format!("scheme {}", other.name()), &|s| {
-        s.solver.scheme = other;
-        s.solver.time_step_factor = None;
-    }));
+    // The other relaxation schemes, each at its own default time-step factor.
+    for other in Scheme::ALL {
+        if other != base.solver.scheme {
+            rungs.push(with(format!("scheme {}", other.name()), &|s| {
+                s.solver.scheme = other;
+                s.solver.time_step_factor = None;
+            }));
+        }
+    }
     for rule in StripRule::ALL {
         if rule != base.solver.strip_rule {
             rungs.push(with(format!("strip rule {}", rule.name()), &|s| {
@@ -760,7 +761,7 @@ mod tests {
             ..Options::default()
         };
         let rungs = ladder(&opts);
-        assert_eq!(rungs.len(), 18);
+        assert_eq!(rungs.len(), 19);
         let reference = &rungs[0].spec;
         assert_eq!(reference.sample.particles, 160);
         assert_eq!(reference.solver.tolerance, 1e-5);
@@ -791,11 +792,17 @@ mod tests {
             "at least the step-budget rung's"
         );
         assert_eq!(rungs[2].spec.sample.particles, 10);
-        // The base rung says what it runs, and the scheme rung runs the other scheme.
+        // The base rung says what it runs, and one rung runs each scheme the base does not.
         let base = &rungs[1];
         assert!(base.name.contains(&settings(&base.spec)), "{}", base.name);
-        let scheme = rungs.iter().find(|r| r.name.starts_with("scheme")).unwrap();
-        assert_ne!(scheme.spec.solver.scheme, base.spec.solver.scheme);
+        let mut schemes: Vec<Scheme> = rungs
+            .iter()
+            .filter(|r| r.name.starts_with("scheme"))
+            .map(|r| r.spec.solver.scheme)
+            .chain([base.spec.solver.scheme])
+            .collect();
+        schemes.sort_by_key(|s| s.name());
+        assert_eq!(schemes, [Scheme::Adaptive, Scheme::Cundall, Scheme::Fire]);
         // One rung for each strip rule the base does not run.
         let mut rules: Vec<StripRule> = rungs
             .iter()

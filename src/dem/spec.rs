@@ -186,29 +186,43 @@ impl StripRule {
 pub enum Scheme {
     /// FIRE (Bitzek et al. 2006) on top of local damping.
     Fire,
-    /// Cundall local non-viscous damping, with a mass tensor per body and one mass matrix per
-    /// flexible plate.
-    #[default]
+    /// Cundall local non-viscous damping at the constant coefficient `solver.damping`, with a
+    /// mass tensor per body and one mass matrix per flexible plate.
     Cundall,
+    /// Cundall damping whose coefficient follows the assembly's power Σ F·v: `solver.damping`
+    /// on every step where the bodies move against their net forces, easing toward a floor
+    /// while they move with them (`dynamics::integrate::AdaptiveDamping`). Coherent motions
+    /// (a column compressing or swelling under the platen) keep their momentum; rattles are
+    /// damped as hard as under plain Cundall damping.
+    #[default]
+    Adaptive,
 }
 
 impl Scheme {
     /// Every scheme, in the order the spec lists them.
-    pub const ALL: [Scheme; 2] = [Scheme::Fire, Scheme::Cundall];
+    pub const ALL: [Scheme; 3] = [Scheme::Fire, Scheme::Cundall, Scheme::Adaptive];
 
     /// The spec's name of the scheme.
     pub fn name(self) -> &'static str {
         match self {
             Scheme::Fire => "fire",
             Scheme::Cundall => "cundall",
+            Scheme::Adaptive => "adaptive",
         }
     }
 
+    /// Whether the scheme is local (Cundall) damping with its mass tensors, at a constant or an
+    /// adaptive coefficient.
+    pub fn is_local_damping(self) -> bool {
+        matches!(self, Scheme::Cundall | Scheme::Adaptive)
+    }
+
     /// The time-step factor each scheme was measured best at (README): Cundall damping at 0.35,
-    /// FIRE, whose own step grows to twice the base step, at 0.2.
+    /// FIRE, whose own step grows to twice the base step, at 0.2. The adaptive scheme keeps
+    /// Cundall damping's.
     pub fn default_time_step_factor(self) -> f64 {
         match self {
-            Scheme::Cundall => 0.35,
+            Scheme::Cundall | Scheme::Adaptive => 0.35,
             Scheme::Fire => 0.2,
         }
     }
@@ -340,7 +354,8 @@ impl Default for LoadingSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSpec {
     pub scheme: Scheme,
-    /// Local damping coefficient α (Cundall).
+    /// Local damping coefficient α (Cundall); under the adaptive scheme, the coefficient of the
+    /// steps where the bodies move against their forces.
     pub damping: f64,
     /// Equilibrium tolerance on the unbalanced-force ratio (physics.md §6).
     pub tolerance: f64,
@@ -383,7 +398,7 @@ pub struct SolverSpec {
 impl Default for SolverSpec {
     fn default() -> Self {
         Self {
-            scheme: Scheme::Cundall,
+            scheme: Scheme::Adaptive,
             damping: 0.7,
             tolerance: 1e-4,
             max_steps_per_stage: 50_000,

@@ -14,6 +14,7 @@
 
 use super::bodies::{add_joint_stiffness, Bodies, Bond, Cell};
 use super::chain::{BlockTri, M3, V3};
+use super::damping::AdaptiveDamping;
 use super::forces::Forces;
 use super::stiffness::Sym2;
 use crate::dem::geometry::segment::V2;
@@ -26,6 +27,9 @@ pub struct Integrator {
     pub scheme: Scheme,
     /// Cundall damping coefficient α.
     pub alpha: f64,
+    /// The coefficient of the current step: α, or under [`Scheme::Adaptive`] one that follows
+    /// the bodies' power.
+    damping: AdaptiveDamping,
     /// Fraction f of the critical step.
     pub factor: f64,
     /// Largest displacement of any point of a body (or the platen) per step, m: a quarter of
@@ -147,6 +151,7 @@ impl Integrator {
         Integrator {
             scheme,
             alpha,
+            damping: AdaptiveDamping::new(alpha, scheme == Scheme::Adaptive),
             factor,
             cap,
             t_min,
@@ -202,13 +207,20 @@ impl Integrator {
     pub fn dt(&self) -> f64 {
         match self.scheme {
             Scheme::Fire => self.fire_dt,
-            Scheme::Cundall => 1.0,
+            Scheme::Cundall | Scheme::Adaptive => 1.0,
         }
     }
 
+    /// Force component `f` on a degree of freedom moving at `v`, locally damped at the step's
+    /// coefficient.
     fn damp(&self, f: f64, v: f64) -> f64 {
-        if self.damped && self.scheme == Scheme::Cundall {
-            f - self.alpha * f.abs() * v.signum() * (v != 0.0) as i32 as f64
+        self.damp_at(self.damping.now(), f, v)
+    }
+
+    /// Force component `f` locally damped at coefficient `alpha`.
+    fn damp_at(&self, alpha: f64, f: f64, v: f64) -> f64 {
+        if self.damped && self.scheme.is_local_damping() {
+            f - alpha * f.abs() * v.signum() * (v != 0.0) as i32 as f64
         } else {
             f
         }
@@ -295,13 +307,19 @@ impl Integrator {
             }
         }
         let dt = self.dt();
+        if self.damping.adaptive {
+            let power: f64 = (0..n)
+                .map(|i| forces.force[i].dot(&bodies.vel[i]) + forces.torque[i] * bodies.omega[i])
+                .sum();
+            self.damping.update(power);
+        }
         if self.in_chain.len() != n {
             self.find_chains(n, bonds);
         }
         self.ktt.resize(n, Sym2::default());
         self.kt.resize(n, 0.0);
         self.kr.resize(n, 0.0);
-        let cundall = self.scheme == Scheme::Cundall;
+        let cundall = self.scheme.is_local_damping();
         self.k_all.clear();
         self.kr_all.clear();
         if !cundall {
@@ -371,7 +389,9 @@ impl Integrator {
                 cell.top_vel *= k0 / self.ktop;
             }
             let m = self.mass(self.ktop);
-            let mut v = cell.top_vel + self.damp(f, cell.top_vel) / m * dt;
+            // The platen keeps the constant α under the adaptive scheme too: its force is the
+            // servo's error, and that is the variant measured (damping.rs).
+            let mut v = cell.top_vel + self.damp_at(self.alpha, f, cell.top_vel) / m * dt;
             let cap = self
                 .cap
                 .min((GAP_CAP * forces.top_gap).max(cap_floor(forces.top_gap, self.t_min)));

@@ -3,6 +3,7 @@
 pub mod bodies;
 pub mod chain;
 pub mod contact;
+pub mod damping;
 pub mod energy;
 pub mod forces;
 mod fringe;
