@@ -191,7 +191,7 @@ pub enum Scheme {
     Cundall,
     /// Cundall damping whose coefficient follows the assembly's power Σ F·v: `solver.damping`
     /// on every step where the bodies move against their net forces, easing toward a floor
-    /// while they move with them (`dynamics::integrate::AdaptiveDamping`). Coherent motions
+    /// while they move with them (`dynamics::damping::AdaptiveDamping`). Coherent motions
     /// (a column compressing or swelling under the platen) keep their momentum; rattles are
     /// damped as hard as under plain Cundall damping.
     #[default]

@@ -25,10 +25,8 @@ use crate::dem::spec::Scheme;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Integrator {
     pub scheme: Scheme,
-    /// Cundall damping coefficient α.
-    pub alpha: f64,
-    /// The coefficient of the current step: α, or under [`Scheme::Adaptive`] one that follows
-    /// the bodies' power.
+    /// The Cundall damping coefficient α (`damping.alpha`) and the coefficient of the current
+    /// step: α, or under [`Scheme::Adaptive`] one that follows the bodies' power.
     damping: AdaptiveDamping,
     /// Fraction f of the critical step.
     pub factor: f64,
@@ -150,7 +148,6 @@ impl Integrator {
     ) -> Self {
         Integrator {
             scheme,
-            alpha,
             damping: AdaptiveDamping::new(alpha, scheme == Scheme::Adaptive),
             factor,
             cap,
@@ -391,7 +388,7 @@ impl Integrator {
             let m = self.mass(self.ktop);
             // The platen keeps the constant α under the adaptive scheme too: its force is the
             // servo's error, and that is the variant measured (damping.rs).
-            let mut v = cell.top_vel + self.damp_at(self.alpha, f, cell.top_vel) / m * dt;
+            let mut v = cell.top_vel + self.damp_at(self.damping.alpha, f, cell.top_vel) / m * dt;
             let cap = self
                 .cap
                 .min((GAP_CAP * forces.top_gap).max(cap_floor(forces.top_gap, self.t_min)));
