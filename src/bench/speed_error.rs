@@ -792,28 +792,28 @@ mod tests {
             "at least the step-budget rung's"
         );
         assert_eq!(rungs[2].spec.sample.particles, 10);
-        // The base rung says what it runs, and one rung runs each scheme the base does not.
+        // The base rung says what it runs.
         let base = &rungs[1];
         assert!(base.name.contains(&settings(&base.spec)), "{}", base.name);
-        let mut schemes: Vec<Scheme> = rungs
-            .iter()
-            .filter(|r| r.name.starts_with("scheme"))
-            .map(|r| r.spec.solver.scheme)
-            .chain([base.spec.solver.scheme])
-            .collect();
-        schemes.sort_by_key(|s| s.name());
-        assert_eq!(schemes, [Scheme::Adaptive, Scheme::Cundall, Scheme::Fire]);
-        // One rung for each strip rule the base does not run.
-        let mut rules: Vec<StripRule> = rungs
-            .iter()
-            .filter(|r| r.name.starts_with("strip rule"))
-            .map(|r| r.spec.solver.strip_rule)
-            .chain([base.spec.solver.strip_rule])
-            .collect();
-        rules.sort_by_key(|r| r.name());
+        // One rung for each scheme and each strip rule the base does not run: a family's rungs
+        // and the base together run every variant once (the names, sorted).
+        let covered = |family: &str, name: &dyn Fn(&JobSpec) -> &'static str| {
+            let mut names: Vec<&str> = rungs
+                .iter()
+                .filter(|r| r.name.starts_with(family))
+                .map(|r| name(&r.spec))
+                .chain([name(&base.spec)])
+                .collect();
+            names.sort();
+            names
+        };
         assert_eq!(
-            rules,
-            [StripRule::Conservative, StripRule::Hybrid, StripRule::Ray]
+            covered("scheme", &|s| s.solver.scheme.name()),
+            ["adaptive", "cundall", "fire"]
+        );
+        assert_eq!(
+            covered("strip rule", &|s| s.solver.strip_rule.name()),
+            ["conservative", "hybrid", "ray"]
         );
         assert_eq!(rungs.last().unwrap().spec.model, Model::Theory);
         assert_eq!(seed_specs(&opts).len(), 2);
