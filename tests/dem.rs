@@ -989,4 +989,12 @@ fn assert_finite(r: &JobResult, name: &str) {
         }
     }
     assert!(r.wall_time_s.is_finite());
+    // Nor may a number written into a reason or a warning be infinite or NaN.
+    let texts = r.curve.iter().filter_map(|p| p.reason.as_deref());
+    for text in texts.chain(r.warnings.iter().map(String::as_str)) {
+        let bad = text
+            .split(|c: char| !c.is_ascii_alphanumeric())
+            .any(|w| w.eq_ignore_ascii_case("inf") || w.eq_ignore_ascii_case("nan"));
+        assert!(!bad, "{name}: {text}");
+    }
 }

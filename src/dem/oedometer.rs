@@ -345,6 +345,7 @@ pub fn run(
         let mut watch = (spec.solver.strip_rule == StripRule::Hybrid)
             .then(|| StallWatch::new(spec.solver.stall_window_steps));
         let mut conservative_from = None;
+        let mut stiffened_at = None;
         while steps < budget {
             scene.step(Some(stress));
             steps += 1;
@@ -382,6 +383,7 @@ pub fn run(
                     // if one of them overlaps past the bound, stiffen and relax again.
                     if scene.stiffen_contacts(scene.forces.max_overlap_ratio) {
                         e_hist.clear();
+                        stiffened_at = Some(steps);
                         continue;
                     }
                     converged = true;
@@ -410,10 +412,19 @@ pub fn run(
             if stress_err >= STRESS_TOL {
                 why.push(format!("platen stress off by {:.2} %", 100.0 * stress_err));
             }
-            if de >= E_WINDOW_TOL {
+            // The change of e is measured over the last E_WINDOW steps; a stage too short for
+            // that window since its start or since its contacts were stiffened has no measure.
+            if de.is_finite() && de >= E_WINDOW_TOL {
                 why.push(format!(
                     "void ratio still changing ({de:.2e} per {E_WINDOW} steps)"
                 ));
+            } else if !de.is_finite() {
+                why.push(match stiffened_at {
+                    Some(s) => format!(
+                        "contacts stiffened at step {s}, too late to measure the change of e over {E_WINDOW} steps"
+                    ),
+                    None => format!("the change of e needs {E_WINDOW} steps, more than the stage ran"),
+                });
             }
             let slid = scene.lateral_travel(&x_start);
             if slid > SLIDE_WIDTHS {
