@@ -73,7 +73,7 @@ struct BenchArgs {
     /// only ever lengthen a window.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "speed_error")]
     repeats: u32,
-    /// Relaxation scheme of the throughput runs (default: the spec default, Cundall damping).
+    /// Relaxation scheme of the throughput runs (default: the spec default, adaptive damping).
     #[arg(long, value_parser = spec_enum(&Scheme::ALL, Scheme::name), conflicts_with = "speed_error")]
     scheme: Option<Scheme>,
     /// Strip rule of the throughput runs (default: the spec default).
