@@ -487,6 +487,11 @@ fn the_speed_error_ladder_writes_its_report_and_plot() {
     );
     assert!(text.contains("a step budget of 30 a stage"), "{text}");
     assert!(text.contains("over 2 seeds"), "{text}");
+    assert!(
+        text.contains("so that the whole ladder finishes in ")
+            && text.contains(" of it the reference)"),
+        "{text}"
+    );
     let svg = std::fs::read_to_string(md.with_extension("svg")).unwrap();
     assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(200)]);
     let err = String::from_utf8_lossy(&out.stderr);

@@ -478,11 +478,18 @@ pub fn notes(
     }
     out.push_str(&size_note(sizes, seeds));
     if opts.base_particles < 1000 {
+        // Wall time of the runs, in seconds below two minutes, else in minutes.
+        let took = |o: &[&Outcome]| match o.iter().map(|o| o.wall_s).sum::<f64>() {
+            s if s < 120.0 => format!("{s:.0} s"),
+            s => format!("{:.0} min", s / 60.0),
+        };
         out.push_str(&format!(
             "* Scale: this run uses a base of {} particles, not the issue's 1000, so that the whole \
-             ladder finishes in minutes on this machine. The 1000-particle ladder is left for a \
-             faster solver.\n",
-            opts.base_particles
+             ladder finishes in {} on this machine ({} of it the reference). The 1000-particle \
+             ladder is left for a faster solver.\n",
+            opts.base_particles,
+            took(dem),
+            took(&[reference]),
         ));
     }
     let conv: usize = dem.iter().map(|o| o.converged).sum();
