@@ -37,7 +37,8 @@ enum Command {
         hash: bool,
         /// Write every progress report (each 200 steps of a DEM stage, and each stage's end) to
         /// this file as JSON lines: stage, step, void_ratio, unbalanced_ratio, fraction. The
-        /// convergence history of each stage, to see where its steps go.
+        /// convergence history of each stage, to see where its steps go. Each line is written
+        /// as it comes, so `tail -f` follows a long run.
         #[arg(long, value_name = "FILE")]
         trace: Option<PathBuf>,
     },
@@ -222,7 +223,10 @@ fn run(
         if let Some(w) = trace.as_mut() {
             let line = serde_json::to_writer(&mut *w, p)
                 .map_err(|e| e.to_string())
-                .and_then(|()| std::io::Write::write_all(w, b"\n").map_err(|e| e.to_string()));
+                .and_then(|()| std::io::Write::write_all(w, b"\n").map_err(|e| e.to_string()))
+                // Each report reaches the file whole as it comes: `tail -f` follows a long run,
+                // and a run that is killed leaves only complete lines.
+                .and_then(|()| std::io::Write::flush(w).map_err(|e| e.to_string()));
             if let Err(e) = line {
                 trace_error.get_or_insert(e);
             }

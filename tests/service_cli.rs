@@ -440,6 +440,43 @@ fn run_trace_writes_each_stages_convergence_history() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--trace"));
 }
 
+/// The trace is written line by line as the run goes: a run killed in its middle leaves a trace
+/// of whole JSON lines (a buffered trace would reach the file in 8 KiB pieces that end inside a
+/// line, and only at those sizes).
+#[test]
+fn a_killed_runs_trace_holds_whole_lines() {
+    let (dir, spec) = spec_file(
+        r#"{"model": "dem", "mixture": {"montmorillonite_fraction": 0.5},
+            "sample": {"particles": 20, "seed": 1}, "solver": {"threads": 1}}"#,
+    );
+    let trace = dir.path().join("trace.jsonl");
+    let mut child = Command::new(BIN)
+        .args(["run", "--quiet", "--trace"])
+        .arg(&trace)
+        .arg(&spec)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait for three reports (600 steps), then kill the run before it can end.
+    let text = loop {
+        let text = std::fs::read_to_string(&trace).unwrap_or_default();
+        if text.lines().count() >= 3 {
+            break text;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(text.ends_with('\n'), "{text}");
+    let after = std::fs::read_to_string(&trace).unwrap();
+    assert!(after.starts_with(&text) && after.ends_with('\n'), "{after}");
+    for line in after.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(v["stage"], 0, "{line}");
+    }
+}
+
 /// `claydem bench --speed-error` end to end on a toy scale: it runs every rung and the extra
 /// seeds, and writes the report (a table row per rung, the reference's budget named) and its
 /// SVG plot beside it.
