@@ -441,10 +441,10 @@ pub fn plot(
         }))
         .map_err(|e| err(&e))?;
     let mut lines = vec!["rungs (numbers of the table)".to_string()];
-    lines.extend(key);
+    lines.extend(key.iter().flat_map(|l| wrap(l, KEY_WIDTH)));
     lines.push(String::new());
     lines.push("not shown (Cc error 0 or undefined):".to_string());
-    lines.extend(hidden);
+    lines.extend(hidden.iter().flat_map(|l| wrap(l, KEY_WIDTH)));
     for (i, line) in lines.iter().enumerate() {
         right
             .draw(&Text::new(
@@ -456,6 +456,29 @@ pub fn plot(
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+/// Characters of the plot's key that fit its 320-pixel column at 12-pixel sans-serif.
+const KEY_WIDTH: usize = 50;
+
+/// Indent of a wrapped key line: two no-break spaces, which SVG text does not collapse.
+const INDENT: &str = "\u{a0}\u{a0}";
+
+/// `text` broken at spaces into lines of at most `width` characters (a longer word keeps a
+/// line of its own); lines after the first are indented by [`INDENT`].
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for word in text.split(' ') {
+        match lines.last_mut() {
+            Some(line) if line.chars().count() + 1 + word.chars().count() <= width => {
+                line.push(' ');
+                line.push_str(word);
+            }
+            Some(_) => lines.push(format!("{INDENT}{word}")),
+            None => lines.push(word.to_string()),
+        }
+    }
+    lines
 }
 
 /// The notes under the table, from what the outcomes show. `sizes` are the rungs that differ
@@ -849,5 +872,18 @@ mod tests {
         )
         .unwrap();
         assert!(std::fs::read_to_string(&q).unwrap().contains("<svg"));
+    }
+
+    #[test]
+    fn key_lines_wrap_at_spaces_and_keep_every_word() {
+        let name = "2: base: 20 particles, tol 1e-4, default strips, dt 0.35, adaptive Cundall \
+                    damping, hybrid strip rule";
+        let lines = wrap(name, 50);
+        assert!(lines.len() > 1, "{lines:?}");
+        assert!(lines.iter().all(|l| l.chars().count() <= 50), "{lines:?}");
+        assert!(lines[1..].iter().all(|l| l.starts_with(INDENT)), "{lines:?}");
+        let words: Vec<&str> = lines.iter().flat_map(|l| l.split_whitespace()).collect();
+        assert_eq!(words, name.split_whitespace().collect::<Vec<_>>());
+        assert_eq!(wrap("3: particles ×¼ (5)", 50), ["3: particles ×¼ (5)"]);
     }
 }
