@@ -881,7 +881,10 @@ mod tests {
         let lines = wrap(name, 50);
         assert!(lines.len() > 1, "{lines:?}");
         assert!(lines.iter().all(|l| l.chars().count() <= 50), "{lines:?}");
-        assert!(lines[1..].iter().all(|l| l.starts_with(INDENT)), "{lines:?}");
+        assert!(
+            lines[1..].iter().all(|l| l.starts_with(INDENT)),
+            "{lines:?}"
+        );
         let words: Vec<&str> = lines.iter().flat_map(|l| l.split_whitespace()).collect();
         assert_eq!(words, name.split_whitespace().collect::<Vec<_>>());
         assert_eq!(wrap("3: particles ×¼ (5)", 50), ["3: particles ×¼ (5)"]);
