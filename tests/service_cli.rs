@@ -473,7 +473,7 @@ fn a_killed_runs_trace_holds_whole_lines() {
     assert!(after.starts_with(&text) && after.ends_with('\n'), "{after}");
     for line in after.lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
-        assert_eq!(v["stage"], 0, "{line}");
+        assert!(v["step"].as_u64().is_some_and(|s| s > 0), "{line}");
     }
 }
 
