@@ -17,8 +17,8 @@ pub struct Row {
     pub seconds: f64,
     pub segment_steps_per_s: f64,
     pub pair_evals_per_s: f64,
-    /// Neighbour-list rebuilds during the measured steps: each costs a few steps, and one body
-    /// moving half the skin triggers it for all, so larger samples rebuild more often.
+    /// Neighbour-list rebuilds during the measured steps: each costs a few steps, and the two
+    /// bodies that moved most trigger it for all, so larger samples rebuild more often.
     pub rebuilds: u64,
 }
 

@@ -1,5 +1,5 @@
-//! The neighbour list: candidate pairs within cut-off + skin from cell lists, rebuilt when a
-//! segment end has moved more than half the skin, and the friction history of each pair.
+//! The neighbour list: candidate pairs within cut-off + skin from cell lists, rebuilt when two
+//! segments may together have closed the skin, and the friction history of each pair.
 
 use rayon::prelude::*;
 
@@ -49,15 +49,25 @@ pub struct Interactions {
 }
 
 impl Interactions {
-    /// Rebuild when any segment end moved more than half the skin since the last build.
+    /// Rebuild when two segment ends together may have closed the skin since the last build:
+    /// when the two largest displacements (of any point of a segment, m) add up to more than
+    /// the skin. A pair left out of the list was farther apart than cut-off + skin, so it is
+    /// still beyond the cut-off until then. One rattler that has moved half the skin no longer
+    /// rebuilds the list of the whole sample while everything else stands.
     pub fn update(&mut self, bodies: &Bodies, cell: &Cell, ff: &ForceField) {
         let n = bodies.len();
-        let stale = self.ref_pos.len() != n
-            || (0..n).any(|i| {
+        let stale = self.ref_pos.len() != n || {
+            let (mut first, mut second) = (0.0f64, 0.0f64);
+            for i in 0..n {
                 let d = (bodies.pos[i] - self.ref_pos[i]).norm()
                     + bodies.half_len[i] * (bodies.angle[i] - self.ref_angle[i]).abs();
-                d > 0.5 * ff.skin
-            });
+                if d > second {
+                    second = d.min(first);
+                    first = d.max(first);
+                }
+            }
+            first + second > ff.skin
+        };
         if stale {
             self.build(bodies, cell, ff);
         }
@@ -241,5 +251,72 @@ fn pairs_of(
         if (pb - pa).norm() - half_t <= reach {
             out.push((i as u32, j as u32, k));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::mineral::MineralKind;
+
+    /// Three plates 100 nm long in a row along x, 30 nm apart end to end, with a cut-off of
+    /// 10 nm and a skin of 2 nm: no pair is listed.
+    fn row() -> (Bodies, Cell, ForceField) {
+        let mut b = Bodies::default();
+        for p in 0..3 {
+            let x = 65e-9 + 130e-9 * p as f64;
+            b.push(
+                V2::new(x, 50e-9),
+                0.0,
+                50e-9,
+                1e-9,
+                MineralKind::Montmorillonite,
+                p,
+                4,
+            );
+        }
+        let cell = Cell {
+            width: 1e-6,
+            periodic: false,
+            top: 100e-9,
+            top_vel: 0.0,
+        };
+        let ff = ForceField {
+            k_n: 1.0,
+            k_s: 0.5,
+            t_ref: 1e-9,
+            overlap_ratio: 0.02,
+            mu: 0.3,
+            h_cut: 10e-9,
+            skin: 2e-9,
+            dt: 1.0,
+            conservative: false,
+            fringe_strips: 2.0,
+        };
+        (b, cell, ff)
+    }
+
+    /// One plate that has moved more than half the skin does not rebuild the list; once a
+    /// second has moved so far that the two together may have closed the skin, it does, and
+    /// a pair that came within the cut-off is then listed.
+    #[test]
+    fn the_list_is_rebuilt_once_two_displacements_add_up_to_the_skin() {
+        let (mut b, cell, ff) = row();
+        let mut inter = Interactions::default();
+        inter.update(&b, &cell, &ff);
+        assert_eq!((inter.builds, inter.pairs.len()), (1, 0));
+        // Plate 1 rattles 1.5 nm (three quarters of the skin) toward plate 0.
+        b.pos[1].x -= 1.5e-9;
+        inter.update(&b, &cell, &ff);
+        assert_eq!(inter.builds, 1);
+        // Plate 0 turns so that its right end moves 1 nm (the sum now exceeds the skin).
+        b.angle[0] = 1e-9 / 50e-9;
+        inter.update(&b, &cell, &ff);
+        assert_eq!(inter.builds, 2);
+        // Plate 2 comes 19 nm closer to plate 1 (within cut-off + skin): listed at the rebuild.
+        b.pos[2].x -= 19e-9;
+        inter.update(&b, &cell, &ff);
+        assert_eq!(inter.builds, 3);
+        assert_eq!(inter.pairs, vec![(1, 2, 0)]);
     }
 }
