@@ -59,7 +59,7 @@ enum Command {
 #[derive(clap::Args)]
 struct BenchArgs {
     /// Plate counts of the random 50 % mixture to measure (throughput).
-    #[arg(long, value_delimiter = ',', default_value = "125,500,2000")]
+    #[arg(long, value_delimiter = ',', default_value = "125,500,2000,5000")]
     particles: Vec<u32>,
     /// Steps per measurement (throughput).
     #[arg(long, default_value_t = 200)]
