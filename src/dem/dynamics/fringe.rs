@@ -140,13 +140,15 @@ impl Fringe {
         cuts.sort_by(f64::total_cmp);
         let f = |x: f64| self.at(x) * hat.at(x);
         let mut sum = 0.0;
-        let mut last = x0;
+        let (mut last, mut f_last) = (x0, f(x0));
         for &c in cuts.iter() {
             let c = c.clamp(x0, x1);
             if c > last {
                 let m = 0.5 * (last + c);
-                sum += (c - last) / 6.0 * (f(last) + 4.0 * f(m) + f(c));
-                last = c;
+                // Each piece starts where the last one ended: its value there is reused.
+                let f_c = f(c);
+                sum += (c - last) / 6.0 * (f_last + 4.0 * f(m) + f_c);
+                (last, f_last) = (c, f_c);
             }
         }
         sum
