@@ -673,7 +673,7 @@ pub fn run(opts: &Options, command_line: &str, out: &Path) -> Result<String, Str
         num_cpus::get(),
         num_cpus::get_physical(),
         load.as_deref().unwrap_or("unknown"),
-        crate::dem::REVISION,
+        dem::REVISION,
         base.sample.particles,
         base.loading.stages_kpa,
         base.loading.unloading_kpa,
