@@ -155,6 +155,11 @@ struct SweepArgs {
     /// No progress bars on stderr.
     #[arg(long)]
     quiet: bool,
+    /// After the table, one line per run (stages converged, segment-steps, wall time, Cc, Cs,
+    /// largest transient overlap) and the totals: how much of the answer converged, at what
+    /// cost, to compare solver settings over a set of samples.
+    #[arg(long, conflicts_with = "csv")]
+    runs: bool,
 }
 
 /// A clap value parser for one of the spec's enums: `--help` lists the spec's names of `all`,
@@ -437,7 +442,52 @@ fn sweep(a: SweepArgs) -> Result<(), String> {
             num(r.theory.cs)
         );
     }
+    if a.runs {
+        println!();
+        print!("{}", run_lines(&outcomes));
+    }
     Ok(())
+}
+
+/// `sweep --runs`: one line per run in the order run, then the stages converged and the
+/// segment-steps over all the runs that finished.
+fn run_lines(outcomes: &[(f64, u64, Result<dem::JobResult, dem::RunError>)]) -> String {
+    let mut out = format!(
+        "{:>9} {:>6} {:>9} {:>13} {:>8} {:>8} {:>8} {:>11}\n",
+        "fraction", "seed", "converged", "segment-steps", "wall s", "Cc", "Cs", "max overlap"
+    );
+    let (mut conv, mut stages, mut work) = (0, 0, 0u64);
+    let index =
+        |f: &Option<dem::result::IndexFit>| f.map_or("-".into(), |f| format!("{:.4}", f.value));
+    for (fraction, seed, r) in outcomes {
+        match r {
+            Ok(res) => {
+                let c = res.curve.iter().filter(|p| p.converged).count();
+                let overlap = res
+                    .curve
+                    .iter()
+                    .map(|p| p.max_overlap_ratio)
+                    .fold(0.0, f64::max);
+                out.push_str(&format!(
+                    "{fraction:>9} {seed:>6} {:>9} {:>13.3e} {:>8.1} {:>8} {:>8} {overlap:>11.3}\n",
+                    format!("{c}/{}", res.curve.len()),
+                    res.segment_steps as f64,
+                    res.wall_time_s,
+                    index(&res.cc),
+                    index(&res.cs),
+                ));
+                conv += c;
+                stages += res.curve.len();
+                work += res.segment_steps;
+            }
+            Err(e) => out.push_str(&format!("{fraction:>9} {seed:>6} failed: {e}\n")),
+        }
+    }
+    out.push_str(&format!(
+        "converged {conv} of {stages} stages in {:.3e} segment-steps\n",
+        work as f64
+    ));
+    out
 }
 
 fn bench(a: BenchArgs) -> Result<(), String> {

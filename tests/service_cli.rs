@@ -240,6 +240,83 @@ fn sweep_warns_of_indices_from_stages_that_did_not_converge() {
     );
 }
 
+/// `sweep --runs` lists each run as `claydem run` of the same member spec reports it: its
+/// stages converged and its segment-steps, and the totals over the runs. (On this budget the
+/// kaolinite run converges every stage and the montmorillonite run only some.)
+#[test]
+fn sweep_runs_lists_each_run_as_run_reports_it() {
+    let spec = r#"{"model": "dem", "mixture": {"montmorillonite_fraction": 0},
+        "sample": {"particles": 5, "seed": 1},
+        "solver": {"threads": 1, "max_steps_per_stage": 2000}}"#;
+    let (_dir, path) = spec_file(spec);
+    let out = Command::new(BIN)
+        .args([
+            "sweep",
+            path.to_str().unwrap(),
+            "--fractions",
+            "0,1",
+            "--runs",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let runs: Vec<Vec<&str>> = text
+        .lines()
+        .skip_while(|l| !l.trim_start().starts_with("fraction   seed"))
+        .skip(1)
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    assert_eq!(runs.len(), 3, "two runs and the totals: {text}");
+    let (mut conv, mut stages, mut work) = (0, 0, 0.0);
+    for (row, fraction) in runs[..2].iter().zip(["0", "1"]) {
+        assert_eq!((row[0], row[1]), (fraction, "1"), "{text}");
+        let member = spec.replace(
+            r#""montmorillonite_fraction": 0"#,
+            &format!(r#""montmorillonite_fraction": {fraction}"#),
+        );
+        let (_d, p) = spec_file(&member);
+        let one = Command::new(BIN)
+            .args(["run", "--quiet", p.to_str().unwrap()])
+            .output()
+            .unwrap();
+        succeeded(&one);
+        let r: serde_json::Value = serde_json::from_slice(&one.stdout).unwrap();
+        let curve = r["curve"].as_array().unwrap();
+        let c = curve.iter().filter(|p| p["converged"] == true).count();
+        assert_eq!(row[2], format!("{c}/{}", curve.len()), "{text}");
+        let steps = r["segment_steps"].as_f64().unwrap();
+        let listed: f64 = row[3].parse().unwrap();
+        assert!(
+            (listed - steps).abs() <= 1e-3 * steps,
+            "{listed} against {steps}"
+        );
+        conv += c;
+        stages += curve.len();
+        work += steps;
+    }
+    let total = runs[2].join(" ");
+    assert!(
+        total.starts_with(&format!("converged {conv} of {stages} stages in ")),
+        "{total}"
+    );
+    let listed: f64 = runs[2][6].parse().unwrap();
+    assert!((listed - work).abs() <= 1e-3 * work, "{total}");
+    let refused = Command::new(BIN)
+        .args([
+            "sweep",
+            path.to_str().unwrap(),
+            "--fractions",
+            "0",
+            "--runs",
+            "--csv",
+        ])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success(), "--runs and --csv do not mix");
+}
+
 async fn get_json(client: &reqwest::Client, url: &str) -> serde_json::Value {
     client.get(url).send().await.unwrap().json().await.unwrap()
 }
