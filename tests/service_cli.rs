@@ -314,7 +314,11 @@ fn sweep_runs_lists_each_run_as_run_reports_it() {
         ])
         .output()
         .unwrap();
-    assert!(!refused.status.success(), "--runs and --csv do not mix");
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && why.contains("'--runs' cannot be used with '--csv'"),
+        "--runs and --csv do not mix: {why}"
+    );
 }
 
 async fn get_json(client: &reqwest::Client, url: &str) -> serde_json::Value {
