@@ -18,6 +18,11 @@ fn spec_file(json: &str) -> (tempfile::TempDir, std::path::PathBuf) {
 }
 
 /// Assert that a command succeeded, showing its stderr when it did not.
+/// Run the binary with `args` to its end and take its output.
+fn claydem(args: &[&str]) -> std::process::Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
 fn succeeded(out: &std::process::Output) {
     assert!(
         out.status.success(),
@@ -149,16 +154,13 @@ async fn predict_asks_the_server_when_given_one() {
         &[],
     );
     let out = tokio::task::spawn_blocking(move || {
-        Command::new(BIN)
-            .args([
-                "predict",
-                "--montmorillonite-fraction",
-                "0.4",
-                "--server",
-                &url,
-            ])
-            .output()
-            .unwrap()
+        claydem(&[
+            "predict",
+            "--montmorillonite-fraction",
+            "0.4",
+            "--server",
+            &url,
+        ])
     })
     .await
     .unwrap();
@@ -175,19 +177,16 @@ async fn predict_asks_the_server_when_given_one() {
 #[test]
 fn sweep_prints_the_table_as_csv() {
     let (_dir, spec) = spec_file(r#"{"model": "theory"}"#);
-    let out = Command::new(BIN)
-        .args([
-            "sweep",
-            spec.to_str().unwrap(),
-            "--fractions",
-            "0,0.5,1",
-            "--seeds",
-            "2",
-            "--csv",
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let out = claydem(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--fractions",
+        "0,0.5,1",
+        "--seeds",
+        "2",
+        "--csv",
+        "--quiet",
+    ]);
     succeeded(&out);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("warning"), "{err}");
@@ -217,16 +216,13 @@ fn sweep_warns_of_indices_from_stages_that_did_not_converge() {
         r#"{"model": "dem", "sample": {"particles": 6, "seed": 1},
             "solver": {"threads": 1, "max_steps_per_stage": 300}}"#,
     );
-    let out = Command::new(BIN)
-        .args([
-            "sweep",
-            spec.to_str().unwrap(),
-            "--fractions",
-            "0",
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let out = claydem(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--fractions",
+        "0",
+        "--quiet",
+    ]);
     succeeded(&out);
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(
@@ -249,17 +245,14 @@ fn sweep_runs_lists_each_run_as_run_reports_it() {
         "sample": {"particles": 5, "seed": 1},
         "solver": {"threads": 1, "max_steps_per_stage": 2000}}"#;
     let (_dir, path) = spec_file(spec);
-    let out = Command::new(BIN)
-        .args([
-            "sweep",
-            path.to_str().unwrap(),
-            "--fractions",
-            "0,1",
-            "--runs",
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let out = claydem(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--fractions",
+        "0,1",
+        "--runs",
+        "--quiet",
+    ]);
     succeeded(&out);
     let text = String::from_utf8(out.stdout).unwrap();
     let runs: Vec<Vec<&str>> = text
@@ -277,10 +270,7 @@ fn sweep_runs_lists_each_run_as_run_reports_it() {
             &format!(r#""montmorillonite_fraction": {fraction}"#),
         );
         let (_d, p) = spec_file(&member);
-        let one = Command::new(BIN)
-            .args(["run", "--quiet", p.to_str().unwrap()])
-            .output()
-            .unwrap();
+        let one = claydem(&["run", "--quiet", p.to_str().unwrap()]);
         succeeded(&one);
         let r: serde_json::Value = serde_json::from_slice(&one.stdout).unwrap();
         let curve = r["curve"].as_array().unwrap();
@@ -303,17 +293,14 @@ fn sweep_runs_lists_each_run_as_run_reports_it() {
     );
     let listed: f64 = runs[2][6].parse().unwrap();
     assert!((listed - work).abs() <= 1e-3 * work, "{total}");
-    let refused = Command::new(BIN)
-        .args([
-            "sweep",
-            path.to_str().unwrap(),
-            "--fractions",
-            "0",
-            "--runs",
-            "--csv",
-        ])
-        .output()
-        .unwrap();
+    let refused = claydem(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--fractions",
+        "0",
+        "--runs",
+        "--csv",
+    ]);
     let why = String::from_utf8_lossy(&refused.stderr);
     assert!(
         !refused.status.success() && why.contains("'--runs' cannot be used with '--csv'"),
@@ -565,27 +552,24 @@ fn a_killed_runs_trace_holds_whole_lines() {
 fn the_speed_error_ladder_writes_its_report_and_plot() {
     let dir = tempfile::tempdir().unwrap();
     let md = dir.path().join("report.md");
-    let out = Command::new(BIN)
-        .args([
-            "bench",
-            "--speed-error",
-            "--base-particles",
-            "2",
-            "--max-steps",
-            "20",
-            "--reference-max-steps",
-            "30",
-            "--stages",
-            "20,100",
-            "--unloading",
-            "50",
-            "--seeds",
-            "2",
-            "--out",
-            md.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = claydem(&[
+        "bench",
+        "--speed-error",
+        "--base-particles",
+        "2",
+        "--max-steps",
+        "20",
+        "--reference-max-steps",
+        "30",
+        "--stages",
+        "20,100",
+        "--unloading",
+        "50",
+        "--seeds",
+        "2",
+        "--out",
+        md.to_str().unwrap(),
+    ]);
     succeeded(&out);
     let text = std::fs::read_to_string(&md).unwrap();
     let rows: Vec<&str> = text
