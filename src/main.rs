@@ -41,6 +41,13 @@ enum Command {
         /// as it comes, so `tail -f` follows a long run.
         #[arg(long, value_name = "FILE")]
         trace: Option<PathBuf>,
+        /// Keep the run's state after every stage in this file (written to FILE.tmp, then
+        /// renamed over it, so it is always whole), and if it exists, go on from it: a run
+        /// stopped by a kill, a crash or a reboot resumes at its last finished stage and ends
+        /// with the uninterrupted run's result (but for the wall time). The file is removed
+        /// when the run ends; one of another spec is refused. A resumed run appends to --trace.
+        #[arg(long, value_name = "FILE")]
+        checkpoint: Option<PathBuf>,
     },
     /// Serve the HTTP API and the status page (see api/openapi.yaml).
     Serve(claydem::service::ServeArgs),
@@ -193,6 +200,7 @@ fn run(
     quiet: bool,
     hash: bool,
     trace: Option<PathBuf>,
+    checkpoint: Option<PathBuf>,
 ) -> Result<(), String> {
     let mut spec = read_spec(&spec)?;
     if let Some(m) = model {
@@ -215,9 +223,19 @@ fn run(
         );
         b
     };
+    let resume = checkpoint
+        .as_deref()
+        .map(read_checkpoint)
+        .transpose()?
+        .flatten();
     let mut trace = trace
         .map(|path| {
-            std::fs::File::create(&path)
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .append(resume.is_some())
+                .truncate(resume.is_none())
+                .open(&path)
                 .map(std::io::BufWriter::new)
                 .map_err(|e| format!("--trace {}: {e}", path.display()))
         })
@@ -246,7 +264,20 @@ fn run(
             p.unbalanced_ratio
         ));
     };
-    let result = dem::run(&spec, &mut on_progress, &cancel).map_err(|e| e.to_string())?;
+    let mut keep = |c: &dem::Checkpoint| {
+        if let Some(path) = checkpoint.as_deref() {
+            // A checkpoint that cannot be written costs the run nothing but the chance to
+            // resume: say so and go on.
+            if let Err(e) = write_checkpoint(path, c) {
+                bar.suspend(|| eprintln!("warning: --checkpoint {}: {e}", path.display()));
+            }
+        }
+    };
+    let result = dem::run_from(&spec, &mut on_progress, &cancel, resume.as_ref(), &mut keep)
+        .map_err(|e| match &checkpoint {
+            Some(path) if resume.is_some() => format!("--checkpoint {}: {e}", path.display()),
+            _ => e.to_string(),
+        })?;
     bar.finish_and_clear();
     if let Some(mut w) = trace {
         std::io::Write::flush(&mut w).map_err(|e| format!("--trace: {e}"))?;
@@ -258,7 +289,38 @@ fn run(
         "{}",
         serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?
     );
+    if let Some(path) = checkpoint.filter(|p| p.exists()) {
+        std::fs::remove_file(&path).map_err(|e| format!("--checkpoint {}: {e}", path.display()))?;
+    }
     Ok(())
+}
+
+/// The checkpoint in `path`, or None if there is none yet.
+fn read_checkpoint(path: &std::path::Path) -> Result<Option<dem::Checkpoint>, String> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("--checkpoint {}: {e}", path.display())),
+    };
+    serde_json::from_str(&text).map(Some).map_err(|e| {
+        format!(
+            "--checkpoint {}: not a claydem checkpoint ({e}); remove it to start afresh",
+            path.display()
+        )
+    })
+}
+
+/// Write checkpoint `c` to `path` whole: to `path`.tmp, then renamed over `path`.
+fn write_checkpoint(path: &std::path::Path, c: &dem::Checkpoint) -> Result<(), String> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let json = serde_json::to_vec(c).map_err(|e| e.to_string())?;
+    let mut file = std::fs::File::create(&tmp).map_err(|e| e.to_string())?;
+    std::io::Write::write_all(&mut file, &json).map_err(|e| e.to_string())?;
+    // On disk before it replaces the last one: a reboot must not leave a torn checkpoint.
+    file.sync_all().map_err(|e| e.to_string())?;
+    std::fs::rename(&tmp, path).map_err(|e| e.to_string())
 }
 
 /// Log to stderr: `RUST_LOG` filters (default `info`), `CLAYDEM_LOG=json` for JSON lines.
@@ -527,7 +589,8 @@ fn main() -> ExitCode {
             quiet,
             hash,
             trace,
-        } => run(spec, model, quiet, hash, trace),
+            checkpoint,
+        } => run(spec, model, quiet, hash, trace, checkpoint),
         Command::Serve(args) => serve(args),
         Command::Predict(args) => predict(args),
         Command::Sweep(args) => sweep(args),

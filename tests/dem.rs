@@ -864,6 +864,75 @@ fn same_seed_same_curve_at_any_thread_count() {
     );
 }
 
+/// The server stores and runs a spec's canonical form (every default filled in): through JSON
+/// it must run the very curve the spec as written runs (`claydem run`), bit for bit.
+#[test]
+fn a_spec_and_its_canonical_form_run_the_same_curve() {
+    let mut spec = random_spec(0.5, 10, 7);
+    spec.loading.stages_kpa = vec![10.0, 100.0];
+    spec.loading.unloading_kpa = vec![];
+    spec.solver.max_steps_per_stage = 2000;
+    spec.solver.threads = Some(1);
+    let json = serde_json::to_string(&spec.canonical()).unwrap();
+    let canonical = JobSpec::parse(&json).expect("the canonical form parses");
+    assert_eq!(run(&canonical).curve, run(&spec).curve, "{json}");
+}
+
+/// A run resumed from the checkpoint after any of its stages, taken through JSON as
+/// `claydem run --checkpoint` keeps it, ends with the uninterrupted run's result bit for bit:
+/// curve, indices, segment-steps and warnings. The stall window is short so that stages
+/// switch to the conservative rule, and the adaptive damping carries its coefficient across.
+#[test]
+fn a_run_resumed_from_a_checkpoint_ends_as_the_uninterrupted_run() {
+    let mut spec = small_random(3);
+    spec.loading.stages_kpa = vec![10.0, 20.0, 100.0];
+    spec.solver.stall_window_steps = 1000;
+    spec.solver.threads = Some(1);
+    let cancel = AtomicBool::new(false);
+    let mut saved = Vec::new();
+    let whole = dem::run_from(&spec, &mut |_| {}, &cancel, None, &mut |c| {
+        saved.push(serde_json::to_string(c).expect("a checkpoint serializes"))
+    })
+    .expect("run succeeds");
+    assert_eq!(
+        saved.len(),
+        3,
+        "one checkpoint after each stage but the last"
+    );
+    assert!(
+        whole
+            .curve
+            .iter()
+            .any(|p| p.conservative_from_step.is_some()),
+        "some stage switched rules: {:?}",
+        whole.curve
+    );
+    for (k, json) in saved.iter().enumerate() {
+        let c: dem::Checkpoint = serde_json::from_str(json).expect("a checkpoint parses");
+        assert_eq!(c.next_stage, k + 1);
+        let mut later = 0;
+        let resumed = dem::run_from(&spec, &mut |_| {}, &cancel, Some(&c), &mut |_| later += 1)
+            .expect("the resumed run succeeds");
+        assert_eq!(later, 2 - k, "checkpoints after the resumed stages");
+        assert_eq!(resumed.curve, whole.curve, "resumed after stage {}", k + 1);
+        assert_eq!(
+            (
+                resumed.cc,
+                resumed.cs,
+                resumed.segment_steps,
+                &resumed.warnings
+            ),
+            (whole.cc, whole.cs, whole.segment_steps, &whole.warnings)
+        );
+    }
+    // A checkpoint resumes only its own spec.
+    let c: dem::Checkpoint = serde_json::from_str(&saved[0]).expect("parses");
+    let other = small_random(4);
+    let err = dem::run_from(&other, &mut |_| {}, &cancel, Some(&c), &mut |_| {})
+        .expect_err("another spec's checkpoint is refused");
+    assert!(err.to_string().contains("another spec"), "{err}");
+}
+
 /// Hard cases: each stage ends converged or not converged with a reason; every number finite.
 #[test]
 fn hard_cases_stay_finite() {

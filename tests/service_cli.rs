@@ -17,12 +17,12 @@ fn spec_file(json: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     (dir, spec)
 }
 
-/// Assert that a command succeeded, showing its stderr when it did not.
 /// Run the binary with `args` to its end and take its output.
 fn claydem(args: &[&str]) -> std::process::Output {
     Command::new(BIN).args(args).output().unwrap()
 }
 
+/// Assert that a command succeeded, showing its stderr when it did not.
 fn succeeded(out: &std::process::Output) {
     assert!(
         out.status.success(),
@@ -353,12 +353,24 @@ fn integrity(db: &std::path::Path) -> String {
         .unwrap()
 }
 
-/// SIGKILL mid-DEM-job, then a restart on the same database: the DEM job is never lost (it
-/// ends succeeded or failed as `interrupted`; after one interruption it runs again to the end),
-/// the theory job that had finished is untouched, and the database passes SQLite's integrity
-/// check, right after the kill and after the restarted server stops.
+/// Stages done of job `id`'s checkpoint in the database, if it has one.
+fn checkpoint_stage(db: &std::path::Path, id: &str) -> Option<i64> {
+    let conn = rusqlite::Connection::open(db).unwrap();
+    conn.query_row(
+        "SELECT next_stage FROM checkpoints WHERE job_id = ?1",
+        [id],
+        |r| r.get(0),
+    )
+    .ok()
+}
+
+/// SIGKILL mid-DEM-job, once it has kept a checkpoint, then a restart on the same database: the
+/// DEM job is never lost and resumes from its last finished stage (no progress below it is
+/// reported again) to the uninterrupted run's result bit for bit, which drops the checkpoint;
+/// the theory job that had finished is untouched; the database passes SQLite's integrity check
+/// right after the kill and after the restarted server stops.
 #[tokio::test]
-async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
+async fn a_dem_job_running_when_the_server_is_killed_resumes_after_a_restart() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("crash.db");
     let args = [
@@ -377,33 +389,43 @@ async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
     let mut spec: serde_json::Value =
         serde_json::from_str(include_str!("../api/examples/dem-small.json")).unwrap();
     spec["sample"]["particles"] = 10.into();
-    spec["loading"] = serde_json::json!({ "stages_kpa": [10, 100], "unloading_kpa": [50] });
+    spec["loading"] =
+        serde_json::json!({ "stages_kpa": [10, 100, 200], "unloading_kpa": [100, 50] });
     spec["solver"] = serde_json::json!({ "max_steps_per_stage": 10000 });
     let id = submit(&client, &url, &spec).await;
-    wait_for(&client, &url, &id, |j| {
-        j["status"] == "running" && j["progress"].as_f64().unwrap() > 0.0
-    })
-    .await;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let kept = loop {
+        if let Some(stage) = checkpoint_stage(&db, &id) {
+            break stage;
+        }
+        let j = job_json(&client, &url, &id).await;
+        assert!(j["status"] == "queued" || j["status"] == "running", "{j}");
+        assert!(Instant::now() < deadline, "no checkpoint: {j}");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    };
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     assert_eq!(integrity(&db), "ok", "after the kill");
+    let kept = checkpoint_stage(&db, &id).unwrap_or(kept);
+    assert!((1..5).contains(&kept), "{kept}");
 
     let (mut child, url) = spawn(&args, &[]);
     let deadline = Instant::now() + Duration::from_secs(60);
+    let mut least = f64::INFINITY;
     let done = loop {
         let j = job_json(&client, &url, &id).await;
-        let interrupted = j["error"]
-            .as_str()
-            .is_some_and(|e| e.starts_with("interrupted"));
-        if j["status"] == "succeeded" || (j["status"] == "failed" && interrupted) {
+        if j["status"] == "succeeded" || j["status"] == "failed" {
             break j;
         }
         assert!(
             j["status"] == "queued" || j["status"] == "running",
             "re-queued, not lost: {j}"
         );
+        if let Some(f) = j["progress"].as_f64().filter(|f| *f > 0.0) {
+            least = least.min(f);
+        }
         assert!(Instant::now() < deadline, "{j}");
-        tokio::time::sleep(Duration::from_millis(20)).await;
+        tokio::time::sleep(Duration::from_millis(5)).await;
     };
     assert_eq!(job_json(&client, &url, &theory).await, finished);
     let _ = Command::new("kill")
@@ -412,11 +434,30 @@ async fn a_dem_job_running_when_the_server_is_killed_reruns_after_a_restart() {
     assert!(child.wait().unwrap().success());
     assert_eq!(
         done["status"], "succeeded",
-        "one interruption reruns: {done}"
+        "one interruption resumes: {done}"
     );
     assert_eq!(done["attempts"], 2);
-    assert_eq!(done["result"]["model"], "dem");
+    assert!(
+        least >= kept as f64 / 5.0 - 1e-9,
+        "progress {least} reported again below the {kept} stages kept"
+    );
+    assert_eq!(
+        checkpoint_stage(&db, &id),
+        None,
+        "a finished job drops its checkpoint"
+    );
     assert_eq!(integrity(&db), "ok", "after the restart");
+    let parsed = claydem::dem::JobSpec::parse(&spec.to_string()).unwrap();
+    let whole = claydem::dem::run(
+        &parsed,
+        &mut |_| {},
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap();
+    let whole = serde_json::to_value(&whole).unwrap();
+    for key in ["curve", "cc", "cs", "segment_steps", "warnings"] {
+        assert_eq!(done["result"][key], whole[key], "{key}");
+    }
 }
 
 #[test]
@@ -543,6 +584,70 @@ fn a_killed_runs_trace_holds_whole_lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
         assert!(v["step"].as_u64().is_some_and(|s| s > 0), "{line}");
     }
+}
+
+/// `claydem run --checkpoint`: a run killed after its first stage and started again with the
+/// same checkpoint file prints the uninterrupted run's curve and indices, and removes the file;
+/// a file that is not a checkpoint is refused by name.
+#[test]
+fn a_killed_run_resumes_from_its_checkpoint() {
+    let (dir, spec) = spec_file(
+        r#"{"model": "dem", "mixture": {"montmorillonite_fraction": 0.5},
+            "sample": {"particles": 30, "seed": 2},
+            "loading": {"stages_kpa": [10, 20, 50, 100], "unloading_kpa": [50, 20]},
+            "solver": {"threads": 1, "max_steps_per_stage": 3000}}"#,
+    );
+    let spec_arg = spec.to_str().unwrap();
+    let whole = claydem(&["run", "--quiet", spec_arg]);
+    succeeded(&whole);
+    let ckpt = dir.path().join("run.ckpt");
+    let mut child = Command::new(BIN)
+        .args(["run", "--quiet", "--checkpoint"])
+        .arg(&ckpt)
+        .arg(&spec)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    while !ckpt.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let done: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&ckpt).unwrap()).expect("a whole checkpoint");
+    let stages_done = done["next_stage"].as_u64().unwrap();
+    assert!((1..6).contains(&stages_done), "{stages_done}");
+    let resume = || {
+        claydem(&[
+            "run",
+            "--quiet",
+            "--checkpoint",
+            ckpt.to_str().unwrap(),
+            spec_arg,
+        ])
+    };
+    let resumed = resume();
+    succeeded(&resumed);
+    let json = |o: &std::process::Output| -> serde_json::Value {
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (json(&whole), json(&resumed));
+    for key in ["curve", "cc", "cs", "segment_steps", "warnings"] {
+        assert_eq!(
+            a[key], b[key],
+            "{key} after resuming at stage {stages_done}"
+        );
+    }
+    assert!(
+        !ckpt.exists(),
+        "the checkpoint is removed when the run ends"
+    );
+    std::fs::write(&ckpt, "{}").unwrap();
+    let refused = resume();
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(err.contains("run.ckpt: not a claydem checkpoint"), "{err}");
 }
 
 /// `claydem bench --speed-error` end to end on a toy scale: it runs every rung and the extra

@@ -122,19 +122,26 @@ impl Mineral {
         }
     }
 
-    /// Back to a spec with every field explicit (the canonical form).
-    pub fn to_spec(&self) -> MineralSpec {
+    /// The spec with every field explicit (the canonical form), each the spec's own value or
+    /// the default that [`Mineral::resolve`] takes for it, in the spec's units: never converted
+    /// to SI and back (200 nm would come back as 200.00000000000003), so the canonical form
+    /// resolves to this very mineral, bit for bit, and the server, which runs the canonical
+    /// form, computes what `claydem run` computes of the spec as written.
+    pub fn filled(s: &MineralSpec, d: &MineralDefaults) -> MineralSpec {
+        let m = Mineral::resolve(s, d);
+        let ss = m.specific_surface_m2_per_g;
+        let gs = m.specific_gravity;
         MineralSpec {
-            specific_surface_m2_per_g: Some(self.specific_surface_m2_per_g),
-            cec_meq_per_100g: Some(self.cec_meq_per_100g),
-            specific_gravity: Some(self.specific_gravity),
-            length_nm: Some(self.length * 1e9),
-            thickness_nm: Some(self.layer_thickness * 1e9),
-            hamaker_j: Some(self.hamaker),
-            flexible: Some(self.flexible),
-            segments: Some(self.segments),
-            layers_per_particle: Some(self.layers_per_particle),
-            youngs_modulus_gpa: Some(self.youngs_modulus * 1e-9),
+            specific_surface_m2_per_g: Some(ss),
+            cec_meq_per_100g: Some(m.cec_meq_per_100g),
+            specific_gravity: Some(gs),
+            length_nm: Some(s.length_nm.unwrap_or(d.length_nm)),
+            thickness_nm: Some(s.thickness_nm.unwrap_or_else(|| eq5_thickness_nm(ss, gs))),
+            hamaker_j: Some(m.hamaker),
+            flexible: Some(m.flexible),
+            segments: Some(m.segments),
+            layers_per_particle: Some(m.layers_per_particle),
+            youngs_modulus_gpa: Some(s.youngs_modulus_gpa.unwrap_or(d.youngs_modulus_gpa)),
         }
     }
 
@@ -178,6 +185,37 @@ pub fn charge_parameter(sigma: f64, fluid: &Fluid) -> f64 {
 mod tests {
     use super::*;
     use crate::dem::constants::{AVOGADRO, BOLTZMANN};
+
+    /// The canonical form of a mineral, through JSON as the server stores it, resolves to the
+    /// same mineral bit for bit: defaults, overrides and the Eq. 5 thickness of an overridden
+    /// surface alike.
+    #[test]
+    fn a_filled_mineral_spec_resolves_to_the_same_mineral() {
+        let overrides = MineralSpec {
+            specific_surface_m2_per_g: Some(612.3),
+            length_nm: Some(333.3),
+            youngs_modulus_gpa: Some(71.7),
+            layers_per_particle: Some(3),
+            ..MineralSpec::default()
+        };
+        for d in [MineralDefaults::MONTMORILLONITE, MineralDefaults::KAOLINITE] {
+            for s in [MineralSpec::default(), overrides.clone()] {
+                let json = serde_json::to_string(&Mineral::filled(&s, &d)).unwrap();
+                let back: MineralSpec = serde_json::from_str(&json).unwrap();
+                assert_eq!(
+                    Mineral::resolve(&back, &d),
+                    Mineral::resolve(&s, &d),
+                    "{json}"
+                );
+            }
+        }
+        let f = Mineral::filled(&MineralSpec::default(), &MineralDefaults::MONTMORILLONITE);
+        assert_eq!(
+            f.length_nm,
+            Some(200.0),
+            "the default as written, not via metres"
+        );
+    }
 
     #[test]
     fn charge_and_thickness_match_physics_md() {

@@ -1,6 +1,7 @@
 //! The claydem solver: pore fluid, minerals, interaction laws, the theory model and the DEM
 //! oedometer. Independent of any service code: no async runtime, database, file or network I/O.
 
+pub mod checkpoint;
 pub mod constants;
 pub mod ddl;
 pub mod dynamics;
@@ -28,6 +29,7 @@ use std::sync::atomic::AtomicBool;
 /// results as cache hits and feeds none of them into a newer solver's predictions.
 pub const REVISION: u32 = 2;
 
+pub use checkpoint::Checkpoint;
 pub use result::{JobResult, Progress, RunError};
 pub use spec::{JobSpec, Model, SpecError};
 
@@ -38,6 +40,18 @@ pub fn run(
     progress: &mut (dyn FnMut(&Progress) + Send),
     cancel: &AtomicBool,
 ) -> Result<JobResult, RunError> {
+    run_from(spec, progress, cancel, None, &mut |_| {})
+}
+
+/// [`run`] from a [`Checkpoint`] of a DEM run of the same spec (or from the start), handing
+/// `checkpoint` the state after each DEM stage but the last (see [`oedometer::run_from`]).
+pub fn run_from(
+    spec: &JobSpec,
+    progress: &mut (dyn FnMut(&Progress) + Send),
+    cancel: &AtomicBool,
+    resume: Option<&Checkpoint>,
+    checkpoint: &mut (dyn FnMut(&Checkpoint) + Send),
+) -> Result<JobResult, RunError> {
     spec.validate()?;
     match spec.model {
         Model::Theory => Ok(theory::run(spec)),
@@ -46,13 +60,13 @@ pub fn run(
         // for, a thread wake-up each.
         Model::Dem => match spec.solver.threads {
             None if rayon::current_thread_index().is_some() => {
-                oedometer::run(spec, progress, cancel)
+                oedometer::run_from(spec, progress, cancel, resume, checkpoint)
             }
             threads => rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.map_or_else(rayon::current_num_threads, |n| n as usize))
                 .build()
                 .map_err(|e| RunError::Failed(format!("thread pool: {e}")))?
-                .install(|| oedometer::run(spec, progress, cancel)),
+                .install(|| oedometer::run_from(spec, progress, cancel, resume, checkpoint)),
         },
     }
 }

@@ -5,7 +5,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use super::checkpoint::Checkpoint;
 use super::dynamics::{Bodies, Cell, ForceField, Forces, Integrator, Interactions};
+use super::geometry::segment::V2;
 use super::mineral::MineralKind;
 use super::pairs::{self, Materials, PairTables};
 use super::result::{IndexFit, JobResult, Progress, RunError, StagePoint};
@@ -200,6 +202,55 @@ impl Scene {
         true
     }
 
+    /// The state between stages (see [`Checkpoint`]), with the run's curve, warnings and
+    /// segment-steps so far.
+    fn checkpoint(
+        &self,
+        spec_hash: String,
+        (curve, warnings, segment_steps): (&[StagePoint], &[String], u64),
+        elapsed_s: f64,
+    ) -> Checkpoint {
+        Checkpoint {
+            spec_hash,
+            next_stage: curve.len(),
+            elapsed_s,
+            segment_steps,
+            curve: curve.to_vec(),
+            warnings: warnings.to_vec(),
+            pos: self.bodies.pos.iter().map(|p| [p.x, p.y]).collect(),
+            angle: self.bodies.angle.clone(),
+            top: self.cell.top,
+            contact_boost: self.contact_boost,
+            integrator: self.integrator.memory(),
+            list: self.inter.snapshot(),
+        }
+    }
+
+    /// Take up the state of checkpoint `c` of the spec of hash `spec_hash` (`stages` stages).
+    /// Velocities stay zero: every stage starts from rest.
+    fn resume(&mut self, c: &Checkpoint, spec_hash: &str, stages: usize) -> Result<(), RunError> {
+        let n = self.bodies.len();
+        if let Some(why) = c.mismatch(spec_hash, n, stages) {
+            return Err(RunError::Failed(why));
+        }
+        let list = Interactions::restore(&c.list, n).ok_or_else(|| {
+            RunError::Failed("checkpoint: its neighbour list does not fit the sample".into())
+        })?;
+        if !self.integrator.restore(&c.integrator, n) {
+            return Err(RunError::Failed(
+                "checkpoint: its stiffness memories do not fit the sample".into(),
+            ));
+        }
+        for (i, p) in c.pos.iter().enumerate() {
+            self.bodies.pos[i] = V2::new(p[0], p[1]);
+        }
+        self.bodies.angle.clone_from(&c.angle);
+        self.cell.top = c.top;
+        self.contact_boost = c.contact_boost;
+        self.inter = list;
+        Ok(())
+    }
+
     /// Largest net sideways travel of any body since `x_start` (each body's x then), in cell
     /// widths. Positions are never wrapped into the periodic cell, so this is the real travel.
     pub fn lateral_travel(&self, x_start: &[f64]) -> f64 {
@@ -298,33 +349,51 @@ fn index_warnings(name: &str, fit: Option<&IndexFit>) -> Vec<String> {
     w
 }
 
-/// Run the DEM oedometer test.
-pub fn run(
+/// Run the DEM oedometer test from `resume` (a [`Checkpoint`] of the same spec) or from its
+/// start, handing `checkpoint` the state after every stage but the last. The result is the
+/// uninterrupted run's, bit for bit, but for the wall time (the stages' before the checkpoint
+/// and this run's).
+pub fn run_from(
     spec: &JobSpec,
     progress: &mut (dyn FnMut(&Progress) + Send),
     cancel: &AtomicBool,
+    resume: Option<&Checkpoint>,
+    checkpoint: &mut dyn FnMut(&Checkpoint),
 ) -> Result<JobResult, RunError> {
     let start = Instant::now();
     let (mut scene, counts) = Scene::build(spec)?;
+    let stages = theory::stages(spec);
+    let spec_hash = spec.canonical_hash();
     let mut warnings = Vec::new();
+    let mut curve = Vec::with_capacity(stages.len());
+    let mut segment_steps = 0u64;
+    let mut elapsed_before = 0.0;
+    let first = match resume {
+        Some(c) => {
+            scene.resume(c, &spec_hash, stages.len())?;
+            warnings.clone_from(&c.warnings);
+            curve.clone_from(&c.curve);
+            segment_steps = c.segment_steps;
+            elapsed_before = c.elapsed_s;
+            c.next_stage
+        }
+        None => 0,
+    };
     for (k, n) in [
         (MineralKind::Montmorillonite, counts.montmorillonite),
         (MineralKind::Kaolinite, counts.kaolinite),
     ] {
-        if n > 0 && n < 10 {
+        if first == 0 && n > 0 && n < 10 {
             warnings.push(format!(
                 "only {n} {} plates: too few to represent that mineral; raise sample.particles",
                 k.name()
             ));
         }
     }
-    let stages = theory::stages(spec);
     let budget = spec.solver.max_steps_per_stage;
     let tol = spec.solver.tolerance;
-    let mut curve = Vec::with_capacity(stages.len());
-    let mut segment_steps = 0u64;
     let nbodies = scene.bodies.len() as u64;
-    for (si, &(stress_kpa, branch)) in stages.iter().enumerate() {
+    for (si, &(stress_kpa, branch)) in stages.iter().enumerate().skip(first) {
         let stress = stress_kpa * 1e3;
         // Contacts and joints take the stiffness of this stage's stress, on unloading too:
         // the overlaps then stay near the same fraction of a plate at every stage, so the
@@ -465,6 +534,13 @@ pub fn run(
             unbalanced_ratio: if ratio.is_finite() { ratio } else { 0.0 },
             fraction: (si + 1) as f64 / stages.len() as f64,
         });
+        if si + 1 < stages.len() {
+            checkpoint(&scene.checkpoint(
+                spec_hash.clone(),
+                (&curve, &warnings, segment_steps),
+                elapsed_before + start.elapsed().as_secs_f64(),
+            ));
+        }
     }
     let (cc, cs) = theory::indices_of(&curve);
     warnings.extend(index_warnings("Cc", cc.as_ref()));
@@ -476,7 +552,7 @@ pub fn run(
         cs,
         particles: counts,
         segment_steps,
-        wall_time_s: start.elapsed().as_secs_f64(),
+        wall_time_s: elapsed_before + start.elapsed().as_secs_f64(),
         warnings,
     })
 }

@@ -716,8 +716,7 @@ impl JobSpec {
                 super::mineral::MineralDefaults::KAOLINITE,
             ),
         ] {
-            let r = super::mineral::Mineral::resolve(m, &d);
-            *m = r.to_spec();
+            *m = super::mineral::Mineral::filled(m, &d);
         }
         c
     }

@@ -6,12 +6,19 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use crate::dem::{self, JobResult, JobSpec, Progress, RunError};
+use crate::dem::{self, Checkpoint, JobResult, JobSpec, Progress, RunError};
 
-/// The function that computes one job: [`dem::run`] in production; tests may substitute a
-/// slower or failing one to exercise the queue deterministically.
+/// The function that computes one job: [`dem::run_from`] in production, from the job's last
+/// checkpoint if it has one and handing on a checkpoint after each stage; tests may substitute
+/// a slower or failing one to exercise the queue deterministically.
 pub type Runner = Arc<
-    dyn Fn(&JobSpec, &mut (dyn FnMut(&Progress) + Send), &AtomicBool) -> Result<JobResult, RunError>
+    dyn Fn(
+            &JobSpec,
+            &mut (dyn FnMut(&Progress) + Send),
+            &AtomicBool,
+            Option<&Checkpoint>,
+            &mut (dyn FnMut(&Checkpoint) + Send),
+        ) -> Result<JobResult, RunError>
         + Send
         + Sync,
 >;
@@ -82,7 +89,7 @@ impl Config {
             queue_capacity: 256,
             token: None,
             limits: Limits::default(),
-            runner: Arc::new(dem::run),
+            runner: Arc::new(dem::run_from),
         }
     }
 

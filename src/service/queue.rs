@@ -20,7 +20,7 @@ use super::job::{now_ms, JobRecord, ProgressView, Status};
 use super::metrics::Metrics;
 use super::stats::Index;
 use super::store::{Outcome, Store, StoreError};
-use crate::dem::{JobResult, JobSpec, Progress, RunError};
+use crate::dem::{Checkpoint, JobResult, JobSpec, Progress, RunError};
 
 /// Shortest interval between two published progress events of one job (stage changes are
 /// always published).
@@ -436,6 +436,8 @@ enum Computed {
 
 /// Run the solver with throttled progress, turning a panic into a failure.
 fn compute(inner: &Inner, spec: &JobSpec, live: &LiveJob, publisher: &mut Publisher) -> Computed {
+    let id = publisher.id;
+    let resume = last_checkpoint(inner, id, spec);
     let mut last = Instant::now();
     let mut last_stage = 0;
     let mut on_progress = |p: &Progress| {
@@ -453,9 +455,22 @@ fn compute(inner: &Inner, spec: &JobSpec, live: &LiveJob, publisher: &mut Publis
         Ok(p) => p,
         Err(e) => return Computed::Failed(format!("could not start the solver threads: {e}")),
     };
+    // A checkpoint that cannot be kept costs the job nothing but the chance to resume.
+    let mut keep = |c: &Checkpoint| {
+        let json = serde_json::to_string(c).expect("a checkpoint serializes");
+        if let Err(e) = inner.store.save_checkpoint(id, c.next_stage, &json) {
+            tracing::warn!(error = %e, "could not store the checkpoint");
+        }
+    };
     let run = pool.install(|| {
         catch_unwind(AssertUnwindSafe(|| {
-            (inner.runner)(spec, &mut on_progress, &live.cancel)
+            (inner.runner)(
+                spec,
+                &mut on_progress,
+                &live.cancel,
+                resume.as_ref(),
+                &mut keep,
+            )
         }))
     });
     match run {
@@ -471,6 +486,32 @@ fn compute(inner: &Inner, spec: &JobSpec, live: &LiveJob, publisher: &mut Publis
                 .unwrap_or_else(|| "unknown panic".into());
             tracing::error!(panic = %msg, "solver panicked");
             Computed::Failed(format!("the solver panicked: {msg}"))
+        }
+    }
+}
+
+/// The checkpoint job `id` left when it was last interrupted, if it has one that resumes
+/// `spec` under this solver revision; otherwise the job starts from its first stage.
+fn last_checkpoint(inner: &Inner, id: &str, spec: &JobSpec) -> Option<Checkpoint> {
+    let (stage, json) = match inner.store.checkpoint(id) {
+        Ok(found) => found?,
+        Err(e) => {
+            tracing::warn!(error = %e, "could not read the checkpoint; starting afresh");
+            return None;
+        }
+    };
+    match serde_json::from_str::<Checkpoint>(&json) {
+        Ok(c) if c.spec_hash == spec.canonical_hash() => {
+            tracing::info!(stage, "resuming from the checkpoint");
+            Some(c)
+        }
+        Ok(_) => {
+            tracing::info!("the checkpoint is of another solver revision; starting afresh");
+            None
+        }
+        Err(e) => {
+            tracing::warn!(error = %e, "the checkpoint does not parse; starting afresh");
+            None
         }
     }
 }

@@ -24,8 +24,8 @@ pub enum StoreError {
 pub type StoreResult<T> = Result<T, StoreError>;
 
 /// Schema version stored in `PRAGMA user_version`: 2 added `cc_estimate` and `cs_estimate`
-/// (see [`migrate`]).
-const SCHEMA_VERSION: i64 = 2;
+/// (see [`migrate`]), 3 the `checkpoints` table (created where missing, like every table).
+const SCHEMA_VERSION: i64 = 3;
 
 const SCHEMA: &str = "
 CREATE TABLE IF NOT EXISTS jobs (
@@ -66,6 +66,11 @@ CREATE TABLE IF NOT EXISTS sweeps (
     fractions TEXT NOT NULL,
     seeds INTEGER NOT NULL,
     theory TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS checkpoints (
+    job_id TEXT PRIMARY KEY,
+    next_stage INTEGER NOT NULL,
+    data TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS sweep_jobs (
     sweep_id TEXT NOT NULL,
@@ -386,10 +391,39 @@ impl Store {
         Ok(())
     }
 
-    /// Record the end of a job (terminal status) or its return to the queue (`queued`).
+    /// Keep the state of running job `id` after `next_stage` stages (a [`crate::dem::Checkpoint`]
+    /// as JSON), replacing the one before; nothing when the job is no longer running.
+    pub fn save_checkpoint(&self, id: &str, next_stage: usize, json: &str) -> StoreResult<()> {
+        self.lock().execute(
+            "INSERT OR REPLACE INTO checkpoints (job_id, next_stage, data) \
+             SELECT ?1, ?2, ?3 WHERE EXISTS \
+             (SELECT 1 FROM jobs WHERE id = ?1 AND status = 'running')",
+            params![id, next_stage as i64, json],
+        )?;
+        Ok(())
+    }
+
+    /// The last checkpoint of job `id` (its stages done and the JSON), if one was kept.
+    pub fn checkpoint(&self, id: &str) -> StoreResult<Option<(usize, String)>> {
+        Ok(self
+            .lock()
+            .query_row(
+                "SELECT next_stage, data FROM checkpoints WHERE job_id = ?1",
+                [id],
+                |r| Ok((r.get::<_, i64>(0)? as usize, r.get(1)?)),
+            )
+            .optional()?)
+    }
+
+    /// Record the end of a job (terminal status) or its return to the queue (`queued`). A job
+    /// that ends drops its checkpoint; one that goes back to the queue keeps it to resume from.
     pub fn finish(&self, id: &str, o: &Outcome) -> StoreResult<()> {
         let finished = o.status.is_terminal().then_some(o.finished_ms);
-        self.lock().execute(
+        let conn = self.lock();
+        if o.status.is_terminal() {
+            conn.execute("DELETE FROM checkpoints WHERE job_id = ?1", [id])?;
+        }
+        conn.execute(
             "UPDATE jobs SET status = ?2, result = ?3, error = ?4, cc = ?5, cs = ?6, \
              event_seq = ?7, finished_ms = ?8, cc_estimate = ?9, cs_estimate = ?10, \
              progress = CASE WHEN ?2 = 'succeeded' THEN 1.0 ELSE progress END \
@@ -412,11 +446,15 @@ impl Store {
 
     /// Cancel a job that is still queued; false when it is not queued any more.
     pub fn cancel_queued(&self, id: &str, event_seq: u64, now_ms: i64) -> StoreResult<bool> {
-        let n = self.lock().execute(
+        let conn = self.lock();
+        let n = conn.execute(
             "UPDATE jobs SET status = 'cancelled', error = 'cancelled before it started', \
              event_seq = ?2, finished_ms = ?3 WHERE id = ?1 AND status = 'queued'",
             params![id, event_seq as i64, now_ms],
         )?;
+        if n > 0 {
+            conn.execute("DELETE FROM checkpoints WHERE job_id = ?1", [id])?;
+        }
         Ok(n > 0)
     }
 

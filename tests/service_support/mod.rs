@@ -425,7 +425,9 @@ pub fn slow_runner() -> Runner {
     Arc::new(
         |spec: &JobSpec,
          progress: &mut (dyn FnMut(&Progress) + Send),
-         cancel: &AtomicBool|
+         cancel: &AtomicBool,
+         _resume: Option<&dem::Checkpoint>,
+         _checkpoint: &mut (dyn FnMut(&dem::Checkpoint) + Send)|
          -> Result<JobResult, RunError> {
             if spec.model == Model::Theory {
                 return dem::run(spec, progress, cancel);

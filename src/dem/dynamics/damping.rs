@@ -46,6 +46,11 @@ impl AdaptiveDamping {
         self.now
     }
 
+    /// Continue at the coefficient `now` a checkpoint recorded.
+    pub fn resume(&mut self, now: f64) {
+        self.now = now;
+    }
+
     /// Take the bodies' power Σ F·v + τω of this step (W/m in scaled time; only its sign
     /// counts): α if negative, otherwise one step closer to the floor.
     pub fn update(&mut self, power: f64) {

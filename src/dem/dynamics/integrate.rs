@@ -12,6 +12,8 @@
 //! FIRE uses the scalar Σ k, joints included. The rotational inertia comes from the scalar
 //! Σ k |lever|².
 
+use serde::{Deserialize, Serialize};
+
 use super::bodies::{add_joint_stiffness, Bodies, Bond, Cell};
 use super::chain::{BlockTri, M3, V3};
 use super::damping::AdaptiveDamping;
@@ -64,6 +66,18 @@ pub struct Integrator {
     next_mass: BlockTri,
     chain_v: Vec<V3>,
     chain_r: Vec<V3>,
+}
+
+/// What [`Integrator::memory`] carries between stages: each body's translational stiffness
+/// memory (scalar, N/m², and tensor xx, xy, yy), its rotational one (N·m/m), the platen's
+/// (N/m²) and the damping coefficient.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Memory {
+    pub kt: Vec<f64>,
+    pub ktt: Vec<[f64; 3]>,
+    pub kr: Vec<f64>,
+    pub ktop: f64,
+    pub damping: f64,
 }
 
 /// Fraction of a body's smallest surface gap it may move in one step: one half, the most at which
@@ -188,6 +202,39 @@ impl Integrator {
             xy: k.xy * c2,
             yy: (k.yy + self.stiff_floor) * c2,
         }
+    }
+
+    /// What the integrator carries from one stage into the next: the stiffness memories of
+    /// density scaling and the adaptive damping coefficient (a stage's start resets the rest).
+    pub fn memory(&self) -> Memory {
+        Memory {
+            kt: self.kt.clone(),
+            ktt: self.ktt.iter().map(|k| [k.xx, k.xy, k.yy]).collect(),
+            kr: self.kr.clone(),
+            ktop: self.ktop,
+            damping: self.damping.now(),
+        }
+    }
+
+    /// Take up a [`Memory`] of `n` bodies; false (and nothing changed) if it does not fit them.
+    pub fn restore(&mut self, m: &Memory, n: usize) -> bool {
+        if m.kt.len() != n || m.ktt.len() != n || m.kr.len() != n {
+            return false;
+        }
+        self.kt.clone_from(&m.kt);
+        self.ktt = m
+            .ktt
+            .iter()
+            .map(|k| Sym2 {
+                xx: k[0],
+                xy: k[1],
+                yy: k[2],
+            })
+            .collect();
+        self.kr.clone_from(&m.kr);
+        self.ktop = m.ktop;
+        self.damping.resume(m.damping);
+        true
     }
 
     /// Reset the FIRE state and all velocities (start of a stage).

@@ -2,6 +2,7 @@
 //! segments may together have closed the skin, and the friction history of each pair.
 
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use super::bodies::{Bodies, Cell};
 use super::forces::ForceField;
@@ -147,6 +148,14 @@ impl Interactions {
                 0.0
             }
         }));
+        self.index(n);
+        self.ref_pos.clone_from(&bodies.pos);
+        self.ref_angle.clone_from(&bodies.angle);
+        self.builds += 1;
+    }
+
+    /// Each body's entries of the pair list, both ways round, in increasing pair order.
+    fn index(&mut self, n: usize) {
         let count = &mut self.start;
         count.clear();
         count.resize(n + 1, 0);
@@ -181,15 +190,59 @@ impl Interactions {
             fill[i as usize] += 1;
             fill[j as usize] += 1;
         }
-        self.ref_pos.clone_from(&bodies.pos);
-        self.ref_angle.clone_from(&bodies.angle);
-        self.builds += 1;
+    }
+
+    /// The list as it stands: its pairs with their friction history and the poses it was built
+    /// at, from which [`Interactions::restore`] rebuilds the same list.
+    pub fn snapshot(&self) -> ListSnapshot {
+        ListSnapshot {
+            pairs: self.pairs.clone(),
+            tangential: self.tangential.clone(),
+            ref_pos: self.ref_pos.iter().map(|p| [p.x, p.y]).collect(),
+            ref_angle: self.ref_angle.clone(),
+            builds: self.builds,
+        }
+    }
+
+    /// The list of a [`ListSnapshot`] of `n` bodies; None if it does not fit them.
+    pub fn restore(snap: &ListSnapshot, n: usize) -> Option<Interactions> {
+        let fits = snap.ref_pos.len() == n
+            && snap.ref_angle.len() == n
+            && snap.tangential.len() == snap.pairs.len()
+            && snap
+                .pairs
+                .iter()
+                .all(|&(i, j, _)| (i as usize) < n && (j as usize) < n);
+        if !fits {
+            return None;
+        }
+        let mut list = Interactions {
+            pairs: snap.pairs.clone(),
+            tangential: snap.tangential.clone(),
+            ref_pos: snap.ref_pos.iter().map(|p| V2::new(p[0], p[1])).collect(),
+            ref_angle: snap.ref_angle.clone(),
+            builds: snap.builds,
+            ..Interactions::default()
+        };
+        list.index(n);
+        Some(list)
     }
 
     /// Neighbours of body i with the image of each, in increasing index order.
     pub fn neighbours(&self, i: usize) -> &[Neighbour] {
         &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
     }
+}
+
+/// A neighbour list as data (a checkpoint's): its pairs (i, j, image), the friction history of
+/// each (N/m), the pose of every body when it was built (m, rad) and how often it was built.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ListSnapshot {
+    pub pairs: Vec<(u32, u32, i32)>,
+    pub tangential: Vec<f64>,
+    pub ref_pos: Vec<[f64; 2]>,
+    pub ref_angle: Vec<f64>,
+    pub builds: u64,
 }
 
 /// Bodies per parallel work item of a list build.
