@@ -228,6 +228,14 @@ fn run(
         .map(read_checkpoint)
         .transpose()?
         .flatten();
+    if let (Some(c), Some(path)) = (&resume, &checkpoint) {
+        eprintln!(
+            "resuming after stage {} from {} ({:.0} s of work before)",
+            c.next_stage,
+            path.display(),
+            c.elapsed_s
+        );
+    }
     let mut trace = trace
         .map(|path| {
             std::fs::OpenOptions::new()

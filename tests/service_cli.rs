@@ -629,6 +629,11 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     };
     let resumed = resume();
     succeeded(&resumed);
+    let said = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        said.contains(&format!("resuming after stage {stages_done} from ")),
+        "{said}"
+    );
     let json = |o: &std::process::Output| -> serde_json::Value {
         serde_json::from_slice(&o.stdout).unwrap()
     };
