@@ -511,6 +511,7 @@ impl Store {
                          event_seq = event_seq + 1 WHERE id = ?1",
                         params![job.id, reason, now_ms],
                     )?;
+                    tx.execute("DELETE FROM checkpoints WHERE job_id = ?1", [&job.id])?;
                     failed += 1;
                 }
                 None => keep.push(job),
@@ -713,6 +714,58 @@ mod tests {
             new.id
         );
         assert_eq!(store.family_runs(&family).unwrap().len(), 1);
+    }
+
+    /// A checkpoint is kept only for a running job; it survives the job's return to the queue
+    /// (a shutdown) and is dropped when the job ends, is cancelled while queued, or fails in
+    /// recovery after too many interruptions.
+    #[test]
+    fn a_checkpoint_lives_as_long_as_its_job_can_resume() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("ckpt.db")).unwrap();
+        let spec = JobSpec::parse(r#"{"model": "dem", "sample": {"particles": 5}}"#).unwrap();
+        let outcome = |status| Outcome {
+            status,
+            result: None,
+            error: None,
+            cc: None,
+            cs: None,
+            event_seq: 1,
+            finished_ms: 1,
+        };
+        let job = |store: &Store| {
+            let j = JobRecord::new(&spec, None, 0);
+            store.insert(&j).unwrap();
+            j.id
+        };
+        let a = job(&store);
+        store.save_checkpoint(&a, 1, "{}").unwrap();
+        assert_eq!(store.checkpoint(&a).unwrap(), None, "queued: nothing kept");
+        store.start(&a, 1, 1).unwrap();
+        store.save_checkpoint(&a, 1, "one").unwrap();
+        store.save_checkpoint(&a, 2, "two").unwrap();
+        assert_eq!(store.checkpoint(&a).unwrap(), Some((2, "two".into())));
+        store.finish(&a, &outcome(Status::Queued)).unwrap();
+        assert_eq!(store.checkpoint(&a).unwrap(), Some((2, "two".into())));
+        store.start(&a, 2, 2).unwrap();
+        store.finish(&a, &outcome(Status::Succeeded)).unwrap();
+        assert_eq!(store.checkpoint(&a).unwrap(), None, "ended");
+        let b = job(&store);
+        store.start(&b, 1, 1).unwrap();
+        store.save_checkpoint(&b, 1, "b").unwrap();
+        store.finish(&b, &outcome(Status::Queued)).unwrap();
+        assert!(store.cancel_queued(&b, 2, 2).unwrap());
+        assert_eq!(
+            store.checkpoint(&b).unwrap(),
+            None,
+            "cancelled while queued"
+        );
+        let c = job(&store);
+        store.start(&c, 1, 1).unwrap();
+        store.save_checkpoint(&c, 1, "c").unwrap();
+        let (kept, failed) = store.recover(1, 5, |_| Ok(())).unwrap();
+        assert_eq!((kept.len(), failed), (0, 1));
+        assert_eq!(store.checkpoint(&c).unwrap(), None, "failed as interrupted");
     }
 
     /// A version-1 database's stored results get their estimate flags from their own curves:
