@@ -231,7 +231,7 @@ fn run(
     if let (Some(c), Some(path)) = (&resume, &checkpoint) {
         eprintln!(
             "resuming after stage {} from {} ({:.0} s of work before)",
-            c.next_stage,
+            c.next_stage(),
             path.display(),
             c.elapsed_s
         );

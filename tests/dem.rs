@@ -909,7 +909,7 @@ fn a_run_resumed_from_a_checkpoint_ends_as_the_uninterrupted_run() {
     );
     for (k, json) in saved.iter().enumerate() {
         let c: dem::Checkpoint = serde_json::from_str(json).expect("a checkpoint parses");
-        assert_eq!(c.next_stage, k + 1);
+        assert_eq!(c.next_stage(), k + 1);
         let mut later = 0;
         let resumed = dem::run_from(&spec, &mut |_| {}, &cancel, Some(&c), &mut |_| later += 1)
             .expect("the resumed run succeeds");

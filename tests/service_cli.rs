@@ -616,7 +616,7 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     child.wait().unwrap();
     let done: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&ckpt).unwrap()).expect("a whole checkpoint");
-    let stages_done = done["next_stage"].as_u64().unwrap();
+    let stages_done = done["curve"].as_array().unwrap().len();
     assert!((1..6).contains(&stages_done), "{stages_done}");
     let resume = || {
         claydem(&[

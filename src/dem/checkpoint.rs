@@ -20,11 +20,10 @@ pub struct Checkpoint {
     /// The spec's canonical hash ([`super::JobSpec::canonical_hash`], solver revision
     /// included): a checkpoint resumes only the computation it was taken from.
     pub spec_hash: String,
-    /// Stages done; the run goes on with stage `next_stage` (0-based).
-    pub next_stage: usize,
     /// Wall time of the stages done, s.
     pub elapsed_s: f64,
     pub segment_steps: u64,
+    /// The stages done, one point each: the run goes on with stage `curve.len()` (0-based).
     pub curve: Vec<StagePoint>,
     pub warnings: Vec<String>,
     /// Centre of every segment, m, and its angle, rad.
@@ -39,6 +38,11 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
+    /// Stages done, the (0-based) stage the run goes on with.
+    pub fn next_stage(&self) -> usize {
+        self.curve.len()
+    }
+
     /// Why this checkpoint cannot resume the run of a spec of canonical hash `spec_hash` with
     /// `bodies` segments and `stages` stages, or None if it can.
     pub fn mismatch(&self, spec_hash: &str, bodies: usize, stages: usize) -> Option<String> {
@@ -54,11 +58,10 @@ impl Checkpoint {
                 self.pos.len()
             ));
         }
-        if self.next_stage > stages || self.curve.len() != self.next_stage {
+        if self.next_stage() > stages {
             return Some(format!(
-                "checkpoint: {} stages done and {} curve points, of {stages} stages",
-                self.next_stage,
-                self.curve.len()
+                "checkpoint: {} stages done, of {stages}",
+                self.next_stage()
             ));
         }
         let finite = self

@@ -212,7 +212,6 @@ impl Scene {
     ) -> Checkpoint {
         Checkpoint {
             spec_hash,
-            next_stage: curve.len(),
             elapsed_s,
             segment_steps,
             curve: curve.to_vec(),
@@ -375,7 +374,7 @@ pub fn run_from(
             curve.clone_from(&c.curve);
             segment_steps = c.segment_steps;
             elapsed_before = c.elapsed_s;
-            c.next_stage
+            c.next_stage()
         }
         None => 0,
     };

@@ -458,7 +458,7 @@ fn compute(inner: &Inner, spec: &JobSpec, live: &LiveJob, publisher: &mut Publis
     // A checkpoint that cannot be kept costs the job nothing but the chance to resume.
     let mut keep = |c: &Checkpoint| {
         let json = serde_json::to_string(c).expect("a checkpoint serializes");
-        if let Err(e) = inner.store.save_checkpoint(id, c.next_stage, &json) {
+        if let Err(e) = inner.store.save_checkpoint(id, c.next_stage(), &json) {
             tracing::warn!(error = %e, "could not store the checkpoint");
         }
     };
