@@ -448,11 +448,16 @@ async fn a_dem_job_running_when_the_server_is_killed_resumes_after_a_restart() {
     );
     assert_eq!(integrity(&db), "ok", "after the restart");
     let parsed = claydem::dem::JobSpec::parse(&spec.to_string()).unwrap();
-    let whole = claydem::dem::run(
-        &parsed,
-        &mut |_| {},
-        &std::sync::atomic::AtomicBool::new(false),
-    )
+    // The reference run is seconds of solver work: off the runtime's thread.
+    let whole = tokio::task::spawn_blocking(move || {
+        claydem::dem::run(
+            &parsed,
+            &mut |_| {},
+            &std::sync::atomic::AtomicBool::new(false),
+        )
+    })
+    .await
+    .unwrap()
     .unwrap();
     let whole = serde_json::to_value(&whole).unwrap();
     for key in ["curve", "cc", "cs", "segment_steps", "warnings"] {
