@@ -878,6 +878,25 @@ fn a_spec_and_its_canonical_form_run_the_same_curve() {
     assert_eq!(run(&canonical).curve, run(&spec).curve, "{json}");
 }
 
+/// A stage runs the same whatever stages come after it in the spec: the first two stages of
+/// a curve are, bit for bit, the whole curve of a spec that stops after them (one that keeps
+/// the same smallest stress, which sets the interaction cut-off). A user who asks for the
+/// seating alone gets the seating of the whole test.
+#[test]
+fn a_stage_runs_the_same_whatever_stages_come_after_it() {
+    let mut short = random_spec(0.5, 10, 7);
+    short.loading.stages_kpa = vec![10.0, 100.0];
+    short.loading.unloading_kpa = vec![];
+    short.solver.max_steps_per_stage = 2000;
+    short.solver.threads = Some(1);
+    let mut long = short.clone();
+    long.loading.stages_kpa = vec![10.0, 100.0, 1600.0];
+    long.loading.unloading_kpa = vec![400.0, 10.0];
+    let (a, b) = (run(&short).curve, run(&long).curve);
+    assert_eq!(b.len(), 5);
+    assert_eq!(a[..], b[..2]);
+}
+
 /// A run resumed from the checkpoint after any of its stages, taken through JSON as
 /// `claydem run --checkpoint` keeps it, ends with the uninterrupted run's result bit for bit:
 /// curve, indices, segment-steps and warnings. The stall window is short so that stages

@@ -27,7 +27,7 @@ use std::sync::atomic::AtomicBool;
 /// that only makes it faster bit for bit. It is part of every spec hash
 /// ([`JobSpec::canonical_hash`]), so a database written by an older solver serves none of its
 /// results as cache hits and feeds none of them into a newer solver's predictions.
-pub const REVISION: u32 = 2;
+pub const REVISION: u32 = 3;
 
 pub use checkpoint::Checkpoint;
 pub use result::{JobResult, Progress, RunError};

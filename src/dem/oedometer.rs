@@ -28,6 +28,15 @@ const E_WINDOW_TOL: f64 = 1e-4;
 const STRESS_TOL: f64 = 0.005;
 /// How far past the admissible overlap an equilibrium may sit before the contacts are stiffened.
 const OVERLAP_SLACK: f64 = 1.1;
+/// Stiffness floor of density scaling (a body with no interaction still has a mass), N/m²:
+/// this fraction of the contact stiffness at [`FLOOR_STRESS`]. One floor for the whole run,
+/// whatever its stages, so a stage runs the same whatever stages come after it. (Taken from
+/// the spec's largest stress, as it was, the seating of a one-stage spec and of the whole
+/// curve differed; taken from each stage's own stress, rattlers at 10 kPa were 160 times
+/// lighter and a falling kaolinite plate overlapped 10.5 % of its thickness.)
+const STIFF_FLOOR: f64 = 1e-9;
+/// Stress whose contact stiffness sets the floor, Pa: the largest of the default stages.
+const FLOOR_STRESS: f64 = 1.6e6;
 /// Largest opening of a joint of a flexible plate under the whole plate's load at the stage
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
@@ -126,8 +135,8 @@ impl Scene {
                     .map(|k| mat.mineral(*k).length)
                     .fold(0.0, f64::max),
             );
-        let s_max = spec.loading.stages_kpa.iter().cloned().fold(0.0, f64::max) * 1e3;
-        let k_n = s_max * l_max / (spec.solver.max_overlap_ratio * t_min);
+        // The stiffnesses of the first stage; every stage sets its own (`set_stage`).
+        let k_n = first_pa * l_max / (spec.solver.max_overlap_ratio * t_min);
         let h_cut = tables.max_cutoff();
         let ff = ForceField {
             k_n,
@@ -146,7 +155,7 @@ impl Scene {
             spec.solver.damping,
             spec.solver.time_step_factor(),
             0.25 * ff.skin,
-            k_n * 1e-9,
+            FLOOR_STRESS * l_max / (spec.solver.max_overlap_ratio * t_min) * STIFF_FLOOR,
             t_min,
         );
         let solid_area = bodies.solid_area();
