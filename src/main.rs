@@ -216,7 +216,7 @@ fn run(
         let b = indicatif::ProgressBar::new(1000);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {percent:>3}% {msg}",
+                "{elapsed_precise} [{bar:40}] {percent:>3}% up to ~{eta} left · {msg}",
             )
             .expect("valid template")
             .progress_chars("=> "),
@@ -235,6 +235,11 @@ fn run(
             path.display(),
             c.elapsed_s
         );
+        // Start the bar where the run goes on, so its estimate of the time left is the pace of
+        // this run, not the jump to the stages kept.
+        let stages = spec.loading.stages_kpa.len() + spec.loading.unloading_kpa.len();
+        bar.set_position((c.next_stage() * 1000 / stages.max(1)) as u64);
+        bar.reset_eta();
     }
     let mut trace = trace
         .map(|path| {

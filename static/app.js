@@ -49,8 +49,12 @@ function fmtSeconds(s) {
   if (typeof s !== "number" || !Number.isFinite(s)) return "–";
   if (s < 1) return `${(s * 1000).toFixed(0)} ms`;
   if (s < 60) return `${s.toFixed(1)} s`;
-  const m = Math.floor(s / 60);
-  return `${m} min ${Math.round(s - 60 * m)} s`;
+  if (s < 3600) {
+    const m = Math.floor(s / 60);
+    return `${m} min ${Math.round(s - 60 * m)} s`;
+  }
+  const hrs = Math.floor(s / 3600);
+  return `${hrs} h ${Math.round((s - 3600 * hrs) / 60)} min`;
 }
 
 function parseTime(t) {
@@ -101,6 +105,23 @@ function wallTimeOf(job) {
   if (start == null) return null;
   const end = parseTime(job.finished_at) ?? (ACTIVE.has(job.status) ? Date.now() : null);
   return end == null ? null : Math.max(0, (end - start) / 1000);
+}
+
+/** For a running job, how long the rest may take: its pace so far over what is left of its
+ * progress, which counts every stage at its whole step budget (an upper estimate where stages
+ * converge early); null before there is a pace to go by. */
+function timeLeft(job) {
+  const wall = wallTimeOf(job);
+  const f = progressOf(job);
+  if (job.status !== "running" || wall == null || wall < 5 || !(f > 0.001 && f < 1)) return null;
+  return `up to ~${fmtSeconds((wall * (1 - f)) / f)} left`;
+}
+
+/** Fill a wall-time cell: the time so far and, below it, the estimate of the time left. */
+function paintWall(cell, job) {
+  const left = timeLeft(job);
+  cell.replaceChildren(fmtSeconds(wallTimeOf(job)), ...(left ? [h("span", { class: "eta" }, left)] : []));
+  return cell;
 }
 
 function errorText(job) {
@@ -173,7 +194,7 @@ function renderJobs() {
       h("td", { class: "model", "data-label": "model" }, model),
       h("td", { class: "st" }, statusBadge(job.status)),
       progressCell(job),
-      h("td", { class: "num wall", "data-label": "wall time" }, fmtSeconds(wallTimeOf(job))),
+      paintWall(h("td", { class: "num wall", "data-label": "wall time" }), job),
     );
     frag.append(tr);
   }
@@ -384,14 +405,20 @@ function renderStages(curve) {
 
 let plotObserver = null;
 
+/** The job view's wall time, with the estimate of the time left while it runs. */
+function paintViewWall(job) {
+  const wall = wallTimeOf(job);
+  const left = timeLeft(job);
+  text($("#jv-wall"), wall == null ? "" : `wall time ${fmtSeconds(wall)}${left ? ` · ${left}` : ""}`);
+}
+
 function renderJobView(job) {
   state.currentJob = job;
   if (job.spec) state.specs.set(job.id, job.spec);
   $("#job-view").hidden = false;
   text($("#job-h"), jobName(job));
   paintViewProgress(job);
-  const wall = wallTimeOf(job);
-  text($("#jv-wall"), wall == null ? "" : `wall time ${fmtSeconds(wall)}`);
+  paintViewWall(job);
 
   const err = errorText(job);
   const errBox = $("#jv-error");
@@ -806,8 +833,10 @@ function init() {
     for (const job of state.jobs) {
       if (job.status !== "running") continue;
       const cell = document.querySelector(`tr[data-id="${CSS.escape(job.id)}"] .wall`);
-      if (cell) text(cell, fmtSeconds(wallTimeOf(job)));
+      if (cell) paintWall(cell, job);
     }
+    const shown = state.currentJob;
+    if (shown && shown.status === "running" && !$("#job-view").hidden) paintViewWall(shown);
   }, 1000);
   refreshJobs();
   route();

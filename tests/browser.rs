@@ -641,6 +641,17 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
         "the big DEM job to run",
     )
     .await;
+    // Once it has run a few seconds, its row and its view say how long the rest may take.
+    wait_js(
+        c,
+        &format!(
+            "/^up to ~\\d.* left$/.test(document.querySelector('#job-rows tr[data-id=\"{big}\"] .wall .eta')?.textContent ?? '') \
+             && /^wall time \\d.* · up to ~\\d.* left$/.test(document.querySelector('#jv-wall').textContent)"
+        ),
+        long,
+        "the running job's estimate of the time left",
+    )
+    .await;
     save_screenshot(c, "running-1280x800.png").await;
     c.find(Locator::Css("#cancel-btn"))
         .await
