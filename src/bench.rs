@@ -17,9 +17,11 @@ pub struct Row {
     pub seconds: f64,
     pub segment_steps_per_s: f64,
     pub pair_evals_per_s: f64,
-    /// Neighbour-list rebuilds during the measured steps: each costs a few steps, and the two
+    /// Neighbour-list rebuilds during the measured steps: each costs about half a step, and the two
     /// bodies that moved most trigger it for all, so larger samples rebuild more often.
     pub rebuilds: u64,
+    /// Wall time of those rebuilds, s.
+    pub rebuild_seconds: f64,
 }
 
 /// A random 50 % mixture with `particles` plates on its own pool of `threads`, under `scheme`
@@ -74,7 +76,7 @@ impl Sample {
     /// `steps` timed steps, as a row.
     fn window(&mut self, steps: u64) -> Row {
         let (scene, stress) = (&mut self.scene, self.stress);
-        let builds0 = scene.inter.builds;
+        let (builds0, build_s0) = (scene.inter.builds, scene.inter.build_seconds);
         let (seconds, evals) = self.pool.install(|| {
             let start = Instant::now();
             let mut evals = 0u64;
@@ -93,6 +95,7 @@ impl Sample {
             segment_steps_per_s: (n as u64 * steps) as f64 / seconds,
             pair_evals_per_s: evals as f64 / seconds,
             rebuilds: scene.inter.builds - builds0,
+            rebuild_seconds: scene.inter.build_seconds - build_s0,
         }
     }
 }
@@ -130,11 +133,15 @@ pub fn throughput(
     best.ok_or_else(|| "no window was timed".to_string())
 }
 
-/// Least-squares slope of ln(cost per step) against ln(N).
-pub fn scaling_exponent(rows: &[Row]) -> f64 {
+/// Least-squares slope of ln(cost per step) against ln(N), the cost being each row's wall
+/// time less `minus(row)` seconds.
+pub fn scaling_exponent(rows: &[Row], minus: impl Fn(&Row) -> f64) -> f64 {
     let pts: Vec<(f64, f64)> = rows
         .iter()
-        .map(|r| ((r.segments as f64).ln(), (r.seconds / r.steps as f64).ln()))
+        .map(|r| {
+            let cost = (r.seconds - minus(r)) / r.steps as f64;
+            ((r.segments as f64).ln(), cost.ln())
+        })
         .collect();
     let n = pts.len() as f64;
     let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
@@ -156,7 +163,7 @@ pub fn report(
     let name = format!("{scheme:?}").to_lowercase();
     let rule_name = format!("{rule:?}").to_lowercase();
     let mut out = format!(
-        "Relaxation scheme: {name}; strip rule: {rule_name}; 1 + {warmup} steps untimed, then {repeats} windows of {steps} steps, 1 and 2 threads taking turns; each size's rows are its window that took least time on both.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+        "Relaxation scheme: {name}; strip rule: {rule_name}; 1 + {warmup} steps untimed, then {repeats} windows of {steps} steps, 1 and 2 threads taking turns; each size's rows are its window that took least time on both.\n\n| segments | threads | steps | wall s | segment-steps/s | pair evaluations/s | list rebuilds | of the wall s, rebuilding |\n|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let mut one = Vec::new();
     let mut speedups = Vec::new();
@@ -164,14 +171,15 @@ pub fn report(
         let (r1, r2) = throughput(p, steps, warmup, repeats, scheme, rule)?;
         for r in [r1, r2] {
             out.push_str(&format!(
-                "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} |\n",
+                "| {} | {} | {} | {:.2} | {:.3e} | {:.3e} | {} | {:.2} |\n",
                 r.segments,
                 r.threads,
                 r.steps,
                 r.seconds,
                 r.segment_steps_per_s,
                 r.pair_evals_per_s,
-                r.rebuilds
+                r.rebuilds,
+                r.rebuild_seconds
             ));
         }
         speedups.push((r1.segments, r1.seconds / r2.seconds));
@@ -179,8 +187,9 @@ pub fn report(
     }
     if one.len() >= 2 {
         out.push_str(&format!(
-            "\nFitted exponent of cost per step against N (1 thread): {:.2}\n",
-            scaling_exponent(&one)
+            "\nFitted exponent of cost per step against N (1 thread): {:.2}; without the list rebuilds: {:.2} (a larger sample rebuilds more often: the two bodies that moved most trigger it for all)\n",
+            scaling_exponent(&one, |_| 0.0),
+            scaling_exponent(&one, |r| r.rebuild_seconds)
         ));
     }
     for (n, s) in speedups {
@@ -207,6 +216,10 @@ mod tests {
             for x in [r.seconds, r.segment_steps_per_s, r.pair_evals_per_s] {
                 assert!(x.is_finite() && x > 0.0, "{r:?}");
             }
+            assert!(
+                (0.0..=r.seconds).contains(&r.rebuild_seconds),
+                "the rebuilds take part of the window: {r:?}"
+            );
         }
         let md = report(&[4, 8], 3, 0, 2, Scheme::Cundall, StripRule::Ray).unwrap();
         assert!(md.contains("2 windows of 3 steps"), "{md}");
@@ -218,5 +231,6 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("Fitted exponent"), "{md}");
+        assert!(md.contains("without the list rebuilds"), "{md}");
     }
 }

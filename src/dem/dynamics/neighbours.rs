@@ -45,8 +45,10 @@ pub struct Interactions {
     old_pairs: Vec<(u32, u32, i32)>,
     old_t: Vec<f64>,
     fill: Vec<u32>,
-    /// How many times the list was built.
+    /// How many times the list was built, and the wall time those builds took, s (for the
+    /// throughput bench; it never enters a result).
     pub builds: u64,
+    pub build_seconds: f64,
 }
 
 impl Interactions {
@@ -70,7 +72,9 @@ impl Interactions {
             first + second > ff.skin
         };
         if stale {
+            let start = std::time::Instant::now();
             self.build(bodies, cell, ff);
+            self.build_seconds += start.elapsed().as_secs_f64();
         }
     }
 
