@@ -864,15 +864,21 @@ fn same_seed_same_curve_at_any_thread_count() {
     );
 }
 
-/// The server stores and runs a spec's canonical form (every default filled in): through JSON
-/// it must run the very curve the spec as written runs (`claydem run`), bit for bit.
-#[test]
-fn a_spec_and_its_canonical_form_run_the_same_curve() {
+/// A 10-plate mixture (seed 7) loaded to 10 and 100 kPa, 2000 steps a stage, one thread.
+fn two_quick_stages() -> JobSpec {
     let mut spec = random_spec(0.5, 10, 7);
     spec.loading.stages_kpa = vec![10.0, 100.0];
     spec.loading.unloading_kpa = vec![];
     spec.solver.max_steps_per_stage = 2000;
     spec.solver.threads = Some(1);
+    spec
+}
+
+/// The server stores and runs a spec's canonical form (every default filled in): through JSON
+/// it must run the very curve the spec as written runs (`claydem run`), bit for bit.
+#[test]
+fn a_spec_and_its_canonical_form_run_the_same_curve() {
+    let spec = two_quick_stages();
     let json = serde_json::to_string(&spec.canonical()).unwrap();
     let canonical = JobSpec::parse(&json).expect("the canonical form parses");
     assert_eq!(run(&canonical).curve, run(&spec).curve, "{json}");
@@ -884,11 +890,7 @@ fn a_spec_and_its_canonical_form_run_the_same_curve() {
 /// seating alone gets the seating of the whole test.
 #[test]
 fn a_stage_runs_the_same_whatever_stages_come_after_it() {
-    let mut short = random_spec(0.5, 10, 7);
-    short.loading.stages_kpa = vec![10.0, 100.0];
-    short.loading.unloading_kpa = vec![];
-    short.solver.max_steps_per_stage = 2000;
-    short.solver.threads = Some(1);
+    let short = two_quick_stages();
     let mut long = short.clone();
     long.loading.stages_kpa = vec![10.0, 100.0, 1600.0];
     long.loading.unloading_kpa = vec![400.0, 10.0];
