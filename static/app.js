@@ -49,12 +49,11 @@ function fmtSeconds(s) {
   if (typeof s !== "number" || !Number.isFinite(s)) return "–";
   if (s < 1) return `${(s * 1000).toFixed(0)} ms`;
   if (s < 60) return `${s.toFixed(1)} s`;
-  if (s < 3600) {
-    const m = Math.floor(s / 60);
-    return `${m} min ${Math.round(s - 60 * m)} s`;
-  }
-  const hrs = Math.floor(s / 3600);
-  return `${hrs} h ${Math.round((s - 3600 * hrs) / 60)} min`;
+  // Round to the unit shown first, so 59.6 s past a minute reads "2 min 0 s", not "1 min 60 s".
+  const secs = Math.round(s);
+  if (secs < 3600) return `${Math.floor(secs / 60)} min ${secs % 60} s`;
+  const mins = Math.round(s / 60);
+  return `${Math.floor(mins / 60)} h ${mins % 60} min`;
 }
 
 function parseTime(t) {
