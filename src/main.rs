@@ -237,8 +237,7 @@ fn run(
         );
         // Start the bar where the run goes on, so its estimate of the time left is the pace of
         // this run, not the jump to the stages kept.
-        let stages = spec.loading.stages_kpa.len() + spec.loading.unloading_kpa.len();
-        bar.set_position((c.next_stage() * 1000 / stages.max(1)) as u64);
+        bar.set_position((c.next_stage() * 1000 / spec.loading.stage_count().max(1)) as u64);
         bar.reset_eta();
     }
     let mut trace = trace

@@ -37,6 +37,13 @@ const OVERLAP_SLACK: f64 = 1.1;
 const STIFF_FLOOR: f64 = 1e-9;
 /// Stress whose contact stiffness sets the floor, Pa: the largest of the default stages.
 const FLOOR_STRESS: f64 = 1.6e6;
+/// Normal contact stiffness, N/m², that keeps the overlap of the thinnest plate (`t_min`, m)
+/// within `overlap_ratio` of it under the stress `stress` (Pa) over the longest plate (`l_max`,
+/// m): physics.md §6.
+fn contact_stiffness(stress: f64, l_max: f64, overlap_ratio: f64, t_min: f64) -> f64 {
+    stress * l_max / (overlap_ratio * t_min)
+}
+
 /// Largest opening of a joint of a flexible plate under the whole plate's load at the stage
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
@@ -136,7 +143,7 @@ impl Scene {
                     .fold(0.0, f64::max),
             );
         // The stiffnesses of the first stage; every stage sets its own (`set_stage`).
-        let k_n = first_pa * l_max / (spec.solver.max_overlap_ratio * t_min);
+        let k_n = contact_stiffness(first_pa, l_max, spec.solver.max_overlap_ratio, t_min);
         let h_cut = tables.max_cutoff();
         let ff = ForceField {
             k_n,
@@ -155,7 +162,8 @@ impl Scene {
             spec.solver.damping,
             spec.solver.time_step_factor(),
             0.25 * ff.skin,
-            FLOOR_STRESS * l_max / (spec.solver.max_overlap_ratio * t_min) * STIFF_FLOOR,
+            contact_stiffness(FLOOR_STRESS, l_max, spec.solver.max_overlap_ratio, t_min)
+                * STIFF_FLOOR,
             t_min,
         );
         let solid_area = bodies.solid_area();
@@ -184,8 +192,12 @@ impl Scene {
     /// stiffer than the stage needs, so the masses (density scaling) and the number of steps
     /// to equilibrium stay low at low stress.
     pub fn set_stage(&mut self, stress: f64) {
-        self.ff.k_n =
-            self.contact_boost * stress * self.l_max / (self.ff.overlap_ratio * self.ff.t_ref);
+        self.ff.k_n = contact_stiffness(
+            self.contact_boost * stress,
+            self.l_max,
+            self.ff.overlap_ratio,
+            self.ff.t_ref,
+        );
         self.ff.k_s = 0.5 * self.ff.k_n;
         for b in &mut self.bonds {
             b.k_axial = (stress * b.plate_len / (JOINT_TOL * b.seg_len)).min(b.k_layer);

@@ -341,6 +341,13 @@ pub struct LoadingSpec {
     pub unloading_kpa: Vec<f64>,
 }
 
+impl LoadingSpec {
+    /// Stages in all, loading and unloading.
+    pub fn stage_count(&self) -> usize {
+        self.stages_kpa.len() + self.unloading_kpa.len()
+    }
+}
+
 impl Default for LoadingSpec {
     fn default() -> Self {
         Self {
@@ -629,7 +636,7 @@ impl JobSpec {
                 "must hold at least one stress",
             ));
         }
-        if l.stages_kpa.len() + l.unloading_kpa.len() > 1000 {
+        if l.stage_count() > 1000 {
             return Err(SpecError::new(
                 "/loading/stages_kpa",
                 "at most 1000 stages in all",

@@ -361,7 +361,7 @@ fn run_job(inner: &Inner, id: &str, live: &LiveJob) -> Result<(), StoreError> {
     let outcome = match JobSpec::parse(&record.spec) {
         Err(e) => Err(format!("the stored spec is invalid: {e}")),
         Ok(spec) => {
-            let stages = spec.loading.stages_kpa.len() + spec.loading.unloading_kpa.len();
+            let stages = spec.loading.stage_count();
             publisher.progress(ProgressView {
                 stage: 0,
                 stages,

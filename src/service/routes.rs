@@ -171,7 +171,7 @@ pub(super) fn check_limits(state: &AppState, spec: &JobSpec) -> ApiResult<()> {
             "/sample/particles",
         ));
     }
-    let stages = spec.loading.stages_kpa.len() + spec.loading.unloading_kpa.len();
+    let stages = spec.loading.stage_count();
     if stages > l.max_stages {
         return Err(ApiError::limit(
             "max_stages",
