@@ -10,6 +10,9 @@ use clap::{Parser, Subcommand};
 use claydem::dem::spec::{Scheme, SolverSpec, StripRule};
 use claydem::dem::{self, JobSpec, Model};
 
+/// Progress reports `claydem run` waits for before its bar shows an estimate of the time left.
+const PACE_REPORTS: u32 = 3;
+
 #[derive(Parser)]
 #[command(
     name = "claydem",
@@ -210,19 +213,22 @@ fn run(
         println!("{}", spec.canonical_hash());
         return Ok(());
     }
+    // The estimate of the time left shows only once the run has a pace to go on: before a few
+    // reports of progress indicatif has no rate and would print "up to ~0s left".
+    let style = |template: &str| {
+        indicatif::ProgressStyle::with_template(template)
+            .expect("valid template")
+            .progress_chars("=> ")
+    };
+    let with_eta = style("{elapsed_precise} [{bar:40}] {percent:>3}% up to ~{eta} left · {msg}");
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
         let b = indicatif::ProgressBar::new(1000);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {percent:>3}% up to ~{eta} left · {msg}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
+        b.set_style(style("{elapsed_precise} [{bar:40}] {percent:>3}% · {msg}"));
         b
     };
+    let mut reports = 0u32;
     let resume = checkpoint
         .as_deref()
         .map(read_checkpoint)
@@ -267,6 +273,10 @@ fn run(
             }
         }
         bar.set_position((p.fraction * 1000.0) as u64);
+        reports += 1;
+        if reports == PACE_REPORTS {
+            bar.set_style(with_eta.clone());
+        }
         bar.set_message(format!(
             "stage {}/{} step {} e={:.4} ratio={:.1e}",
             p.stage + 1,
