@@ -841,6 +841,7 @@ components:
         wall_time_s: { type: number, minimum: 0 }
         warnings:
           type: array
+          description: 'What to know before trusting the result, one sentence each: a mineral with fewer than 10 plates, a random fabric of 80 plates or fewer (its indices still depend on the sample''s size), a stage that did not converge, an index that fits unconverged stages or has the wrong sign.'
           items: { type: string }
     MineralSpec:
       type: object

@@ -12,7 +12,7 @@ use super::mineral::MineralKind;
 use super::pairs::{self, Materials, PairTables};
 use super::result::{IndexFit, JobResult, Progress, RunError, StagePoint};
 use super::sample::{self, Sample};
-use super::spec::{JobSpec, Model, StripRule};
+use super::spec::{Fabric, JobSpec, Model, StripRule};
 use super::theory;
 
 /// Steps between equilibrium checks (and the shortest stall window, `solver.stall_window_steps`).
@@ -344,6 +344,25 @@ impl Scene {
     }
 }
 
+/// The largest random sample at which Cc is known still to change with the sample's size: on
+/// the speed-error ladder (docs/speed-vs-error.md) Cc of the 50 % mixture rose at every size
+/// measured, from 5 to 80 plates, by far more than its spread over seeds.
+const SIZE_STILL_MATTERS: u32 = 80;
+
+/// What a user must know before trusting the indices of a small random sample: at its size they
+/// are known to depend on how many plates there are, not only on the clay.
+fn size_warning(spec: &JobSpec) -> Option<String> {
+    let n = spec.sample.particles;
+    (spec.sample.fabric == Fabric::Random && n <= SIZE_STILL_MATTERS).then(|| {
+        format!(
+            "a random fabric of {n} plates: up to {SIZE_STILL_MATTERS} plates, Cc and Cs of the \
+             random 50 % mixture changed with the number of plates by far more than their spread \
+             over seeds (docs/speed-vs-error.md); at this size expect them to depend on the \
+             sample's size as much as on the clay; raise sample.particles"
+        )
+    })
+}
+
 /// What a user must know before trusting an index: that it fits stages which did not converge,
 /// and that its sign is one no equilibrated sample gives (e falling as the load is removed, or
 /// rising as it is added).
@@ -409,6 +428,9 @@ pub fn run_from(
                 k.name()
             ));
         }
+    }
+    if first == 0 {
+        warnings.extend(size_warning(spec));
     }
     let budget = spec.solver.max_steps_per_stage;
     let tol = spec.solver.tolerance;
@@ -613,6 +635,27 @@ mod tests {
         scene.bodies.pos[1].x -= 2.5 * w;
         scene.bodies.pos[2].x += 0.75 * w;
         assert!((scene.lateral_travel(&x0) - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn small_random_samples_are_flagged_and_stacks_and_large_samples_not() {
+        let mut spec = JobSpec::default();
+        spec.model = Model::Dem;
+        spec.sample.particles = 20;
+        let w = size_warning(&spec).expect("20 random plates are flagged");
+        assert!(w.starts_with("a random fabric of 20 plates"), "{w}");
+        assert!(w.contains("raise sample.particles"), "{w}");
+        spec.sample.particles = SIZE_STILL_MATTERS;
+        assert!(size_warning(&spec).is_some());
+        spec.sample.particles = SIZE_STILL_MATTERS + 1;
+        assert_eq!(size_warning(&spec), None);
+        spec.sample.particles = 20;
+        spec.sample.fabric = Fabric::Parallel;
+        assert_eq!(
+            size_warning(&spec),
+            None,
+            "a stack is the theory's own fabric"
+        );
     }
 
     #[test]
