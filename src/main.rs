@@ -260,9 +260,17 @@ fn run(
         .transpose()?;
     let mut trace_error = None;
     let cancel = AtomicBool::new(false);
+    // Seconds of work a trace line stands at, counted like the result's wall time: the stages
+    // kept in the checkpoint and this run's.
+    let started = std::time::Instant::now();
+    let before = resume.as_ref().map_or(0.0, |c| c.elapsed_s);
     let mut on_progress = |p: &dem::Progress| {
         if let Some(w) = trace.as_mut() {
-            let line = serde_json::to_writer(&mut *w, p)
+            let line = TraceLine {
+                progress: p,
+                elapsed_s: before + started.elapsed().as_secs_f64(),
+            };
+            let line = serde_json::to_writer(&mut *w, &line)
                 .map_err(|e| e.to_string())
                 .and_then(|()| std::io::Write::write_all(w, b"\n").map_err(|e| e.to_string()))
                 // Each report reaches the file whole as it comes: `tail -f` follows a long run,
@@ -315,6 +323,14 @@ fn run(
         std::fs::remove_file(&path).map_err(|e| format!("--checkpoint {}: {e}", path.display()))?;
     }
     Ok(())
+}
+
+/// One line of `claydem run --trace`: a progress report and the seconds of work it stands at.
+#[derive(serde::Serialize)]
+struct TraceLine<'a> {
+    #[serde(flatten)]
+    progress: &'a dem::Progress,
+    elapsed_s: f64,
 }
 
 /// The checkpoint in `path`, or None if there is none yet.

@@ -541,6 +541,13 @@ fn run_trace_writes_each_stages_convergence_history() {
     }
     let stages: Vec<u64> = lines.iter().map(|l| l["stage"].as_u64().unwrap()).collect();
     assert!(stages.windows(2).all(|w| w[0] <= w[1]), "{stages:?}");
+    // Each line carries the seconds of work it stands at.
+    let elapsed: Vec<f64> = lines
+        .iter()
+        .map(|l| l["elapsed_s"].as_f64().unwrap())
+        .collect();
+    assert!(elapsed[0] >= 0.0, "{elapsed:?}");
+    assert!(elapsed.windows(2).all(|w| w[0] <= w[1]), "{elapsed:?}");
     assert!(lines
         .iter()
         .all(|l| l["void_ratio"].as_f64().unwrap().is_finite()));
