@@ -254,3 +254,28 @@ fn enum_names_are_the_spec_names() {
         sorted(Scheme::ALL.map(Scheme::name).to_vec())
     );
 }
+
+#[test]
+fn a_range_error_says_the_range_with_its_unit_if_it_has_one() {
+    let why = |json: &str| JobSpec::parse(json).expect_err("must be rejected").message;
+    assert_eq!(
+        why(r#"{"solver": {"damping": 2}}"#),
+        "must be between 0 and 0.99, got 2"
+    );
+    assert_eq!(
+        why(r#"{"fluid": {"temperature_k": 100}}"#),
+        "must be between 250 and 450 K, got 100"
+    );
+}
+
+#[test]
+fn an_error_of_the_document_itself_reads_without_an_empty_field() {
+    let e = JobSpec::parse("[]").expect_err("an array is not a spec");
+    assert_eq!(e.field, "");
+    assert_eq!(e.to_string(), "a job spec must be a JSON object");
+    let e = JobSpec::parse(r#"{"solver": {"damping": 2}}"#).expect_err("out of range");
+    assert_eq!(
+        e.to_string(),
+        "/solver/damping: must be between 0 and 0.99, got 2"
+    );
+}

@@ -7,8 +7,9 @@
 use serde::{Deserialize, Serialize};
 
 /// A spec error: the JSON pointer of the field (e.g. `/mixture/montmorillonite_fraction`) and why.
+/// Shown as "field: why", or "why" alone for the document itself.
 #[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize)]
-#[error("{field}: {message}")]
+#[error("{field}{sep}{message}", sep = if .field.is_empty() { "" } else { ": " })]
 pub struct SpecError {
     /// JSON pointer to the offending field ("" for the document itself).
     pub field: String,
@@ -530,9 +531,14 @@ impl JobSpec {
         const SLACK: f64 = 1e-12;
         fn range(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), SpecError> {
             if !v.is_finite() || v < lo - lo.abs() * SLACK || v > hi + hi.abs() * SLACK {
+                let unit = if unit.is_empty() {
+                    String::new()
+                } else {
+                    format!(" {unit}")
+                };
                 Err(SpecError::new(
                     field,
-                    format!("must be between {lo} and {hi} {unit}, got {v}"),
+                    format!("must be between {lo} and {hi}{unit}, got {v}"),
                 ))
             } else {
                 Ok(())
