@@ -228,7 +228,6 @@ fn run(
         b.set_style(style("{elapsed_precise} [{bar:40}] {percent:>3}% · {msg}"));
         b
     };
-    let mut reports = 0u32;
     let resume = checkpoint
         .as_deref()
         .map(read_checkpoint)
@@ -264,6 +263,7 @@ fn run(
     // kept in the checkpoint and this run's.
     let started = std::time::Instant::now();
     let before = resume.as_ref().map_or(0.0, |c| c.elapsed_s);
+    let mut reports = 0u32;
     let mut on_progress = |p: &dem::Progress| {
         if let Some(w) = trace.as_mut() {
             let line = TraceLine {
