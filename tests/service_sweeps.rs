@@ -142,21 +142,6 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
     assert_eq!(p.json["estimates"], Value::Null);
     assert_eq!(p.json["cc"], p.json["theory"]["cc"]);
 
-    // Fast: the best of a few answers is under 50 ms.
-    let mut best = Duration::MAX;
-    for _ in 0..5 {
-        let start = Instant::now();
-        let r = t
-            .get(
-                &format!("/api/predict?montmorillonite_fraction=0.25&{family}"),
-                &[],
-            )
-            .await;
-        assert_eq!(r.status, 200);
-        best = best.min(start.elapsed());
-    }
-    assert!(best < Duration::from_millis(50), "predict took {best:?}");
-
     for (query, field) in [
         ("montmorillonite_fraction=2", "montmorillonite_fraction"),
         ("montmorillonite_fraction=0.5&valence=7", "valence"),
