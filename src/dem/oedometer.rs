@@ -418,18 +418,19 @@ pub fn run_from(
         }
         None => 0,
     };
-    for (k, n) in [
-        (MineralKind::Montmorillonite, counts.montmorillonite),
-        (MineralKind::Kaolinite, counts.kaolinite),
-    ] {
-        if first == 0 && n > 0 && n < 10 {
-            warnings.push(format!(
-                "only {n} {} plates: too few to represent that mineral; raise sample.particles",
-                k.name()
-            ));
-        }
-    }
+    // The sample's warnings, once: a resumed run has them from its checkpoint.
     if first == 0 {
+        for (k, n) in [
+            (MineralKind::Montmorillonite, counts.montmorillonite),
+            (MineralKind::Kaolinite, counts.kaolinite),
+        ] {
+            if n > 0 && n < 10 {
+                warnings.push(format!(
+                    "only {n} {} plates: too few to represent that mineral; raise sample.particles",
+                    k.name()
+                ));
+            }
+        }
         warnings.extend(size_warning(spec));
     }
     let budget = spec.solver.max_steps_per_stage;
