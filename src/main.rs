@@ -28,6 +28,7 @@ struct Cli {
 enum Command {
     /// Run one job spec (JSON file, or - for stdin) and print the result JSON on stdout.
     Run {
+        /// Job spec: a JSON file, or - for stdin.
         spec: PathBuf,
         /// Override the spec's model.
         #[arg(long, value_parser = spec_enum(&Model::ALL, Model::name))]
@@ -39,8 +40,8 @@ enum Command {
         #[arg(long)]
         hash: bool,
         /// Write every progress report (each 200 steps of a DEM stage, and each stage's end) to
-        /// this file as JSON lines: stage, step, void_ratio, unbalanced_ratio, fraction. The
-        /// convergence history of each stage, to see where its steps go. Each line is written
+        /// this file as JSON lines: stage, stages, step, void_ratio, unbalanced_ratio, fraction,
+        /// elapsed_s (the seconds of work so far). The convergence history of each stage, to see where its steps go. Each line is written
         /// as it comes, so `tail -f` follows a long run.
         #[arg(long, value_name = "FILE")]
         trace: Option<PathBuf>,
@@ -100,11 +101,21 @@ struct BenchArgs {
     #[arg(long, requires = "speed_error")]
     max_steps: Option<u64>,
     /// Loading stages, kPa, comma-separated (default: the spec default).
-    #[arg(long, value_delimiter = ',', requires = "speed_error")]
-    stages: Option<Vec<f64>>,
+    #[arg(
+        long,
+        visible_alias = "stages",
+        value_delimiter = ',',
+        requires = "speed_error"
+    )]
+    stages_kpa: Option<Vec<f64>>,
     /// Unloading stages, kPa, comma-separated (default: the spec default).
-    #[arg(long, value_delimiter = ',', requires = "speed_error")]
-    unloading: Option<Vec<f64>>,
+    #[arg(
+        long,
+        visible_alias = "unloading",
+        value_delimiter = ',',
+        requires = "speed_error"
+    )]
+    unloading_kpa: Option<Vec<f64>>,
     /// Seeds at the base resolution for the spread of Cc and Cs.
     #[arg(long, default_value_t = 3, requires = "speed_error")]
     seeds: u64,
@@ -127,14 +138,14 @@ struct PredictArgs {
     #[arg(long)]
     montmorillonite_fraction: f64,
     /// Pore-fluid concentration, mol/L.
-    #[arg(long)]
-    concentration: Option<f64>,
+    #[arg(long, visible_alias = "concentration")]
+    concentration_mol_per_l: Option<f64>,
     /// Ion valence.
     #[arg(long)]
     valence: Option<u32>,
     /// Temperature, K.
-    #[arg(long)]
-    temperature: Option<f64>,
+    #[arg(long, visible_alias = "temperature")]
+    temperature_k: Option<f64>,
     /// Plates in the sample.
     #[arg(long)]
     particles: Option<u32>,
@@ -396,10 +407,10 @@ fn predict(a: PredictArgs) -> Result<(), String> {
     let opt = |name: &str, v: Option<String>| v.map(|v| (name.to_string(), v));
     q.extend(opt(
         "concentration_mol_per_l",
-        a.concentration.map(|v| v.to_string()),
+        a.concentration_mol_per_l.map(|v| v.to_string()),
     ));
     q.extend(opt("valence", a.valence.map(|v| v.to_string())));
-    q.extend(opt("temperature_k", a.temperature.map(|v| v.to_string())));
+    q.extend(opt("temperature_k", a.temperature_k.map(|v| v.to_string())));
     q.extend(opt("particles", a.particles.map(|v| v.to_string())));
     let Some(server) = a.server else {
         if a.refine {
@@ -603,8 +614,8 @@ fn bench(a: BenchArgs) -> Result<(), String> {
     let opts = claydem::bench::speed_error::Options {
         base_particles: a.base_particles,
         max_steps: a.max_steps,
-        stages_kpa: a.stages,
-        unloading_kpa: a.unloading,
+        stages_kpa: a.stages_kpa,
+        unloading_kpa: a.unloading_kpa,
         seeds: a.seeds,
         reference_max_steps: a.reference_max_steps,
     };

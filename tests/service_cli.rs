@@ -126,7 +126,7 @@ fn predict_without_a_server_answers_with_the_theory() {
             "predict",
             "--montmorillonite-fraction",
             "0.3",
-            "--concentration",
+            "--concentration-mol-per-l",
             "0.01",
         ])
         .env_remove("CLAYDEM_SERVER")
@@ -683,9 +683,9 @@ fn the_speed_error_ladder_writes_its_report_and_plot() {
         "20",
         "--reference-max-steps",
         "30",
-        "--stages",
+        "--stages-kpa",
         "20,100",
-        "--unloading",
+        "--unloading-kpa",
         "50",
         "--seeds",
         "2",

@@ -12,6 +12,16 @@ use super::stiffness::Sym2;
 use crate::dem::geometry::segment::{cross, Facing, Segment, V2};
 use crate::dem::pairs::PairTables;
 
+mod hit;
+mod law;
+mod screen;
+
+use hit::{
+    hit_cos, offer, wall_normal, FacingRec, Hit, Offer, Target, NO_FACING_REC, NO_HIT, NO_OFFER,
+};
+use law::{edge_force, fade, strip_law, taper, StripLaw};
+use screen::{band_of, blend_pair, hit_group, screen_share, swap_front, Face, BLEND_WIDTH, SLOTS};
+
 /// The force that body i's strips apply to one of its neighbours, summed over the strips.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Reaction {
@@ -51,15 +61,6 @@ pub(super) struct BodyOut {
     /// Energy of its strips and wall contacts, J/m (when energy is tracked).
     pub(super) potential: f64,
 }
-/// Where a strip's ray ends.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Target {
-    None,
-    /// A body, its periodic image and its place in the neighbour list.
-    Body(u32, i32, u32),
-    /// A wall by index: 0 bottom, 1 top, 2 left, 3 right.
-    Wall(u8),
-}
 
 /// An empty `Forces::inbox` slot.
 pub(super) const NO_REACTION: u32 = u32::MAX;
@@ -77,64 +78,6 @@ pub(super) struct PassScratch {
     slot: Vec<u32>,
 }
 
-/// What all the hits of one facing (a neighbour's face, or a wall) share: the target, dλ/dξ,
-/// the ξ-interval [xlo, xhi] whose rays meet the target's face (unbounded for a wall), and the
-/// facing's taper (1 unless the rays run nearly along the target's face) with its derivative in
-/// the target's angle (the negative of that in i's angle).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct FacingRec {
-    target: Target,
-    lam1: f64,
-    xlo: f64,
-    xhi: f64,
-    taper: f64,
-    taper_d: f64,
-}
-
-/// The record of no facing: no target, an unbounded interval, no taper. Walls take its
-/// interval and taper.
-const NO_FACING_REC: FacingRec = FacingRec {
-    target: Target::None,
-    lam1: 0.0,
-    xlo: f64::NEG_INFINITY,
-    xhi: f64::INFINITY,
-    taper: 1.0,
-    taper_d: 0.0,
-};
-
-/// One strip's hit while the nearest [`SLOTS`] are sought: what varies along the facing, and the
-/// facing's index in [`PassScratch::facings`] ([`NO_FACING`] for none). 32 bytes to a
-/// [`Hit`]'s 80, so the search over the dozens of facings moves little memory.
-#[derive(Debug, Clone, Copy)]
-struct Offer {
-    lam: f64,
-    cover: f64,
-    xi: f64,
-    facing: u32,
-}
-
-const NO_FACING: u32 = u32::MAX;
-
-const NO_OFFER: Offer = Offer {
-    lam: f64::INFINITY,
-    cover: 0.0,
-    xi: 0.0,
-    facing: NO_FACING,
-};
-
-impl Offer {
-    /// The full hit, with its facing's shared data.
-    #[inline]
-    fn expand(&self, facings: &[FacingRec]) -> Hit {
-        facings.get(self.facing as usize).map_or(NO_HIT, |&on| Hit {
-            lam: self.lam,
-            cover: self.cover,
-            xi: self.xi,
-            on,
-        })
-    }
-}
-
 /// What one body's pass reads: bodies, their conservative-rule strip layouts, their segments,
 /// cell, tables, laws, neighbour list.
 type SceneRef<'a> = (
@@ -146,286 +89,6 @@ type SceneRef<'a> = (
     &'a ForceField,
     &'a Interactions,
 );
-
-/// What a strip's ray meets: its distance λ, the covered fraction of the strip, the position
-/// ξ (along the body's axis) of the centre of the covered part, and the facing it belongs to.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Hit {
-    lam: f64,
-    cover: f64,
-    xi: f64,
-    on: FacingRec,
-}
-
-const NO_HIT: Hit = Hit {
-    lam: f64::INFINITY,
-    cover: 0.0,
-    xi: 0.0,
-    on: NO_FACING_REC,
-};
-
-/// The law at one hit: net pressure P (Pa), dP/dh (Pa/m), the energy per unit area W̃ the
-/// strip carries (J/m²; cos²·W for a platen's image), W itself, the table's cut-off (m, in
-/// the hit's own λ for a body, in h = 2λ for a wall), and the hit's [`fade`] q with the extra
-/// stiffness (N/m² per unit of Δs·cover) that its change with λ brings.
-#[derive(Debug, Clone, Copy, Default)]
-struct StripLaw {
-    p: f64,
-    dp: f64,
-    w: f64,
-    w_raw: f64,
-    h_cut: f64,
-    fade: f64,
-    fade_k: f64,
-    /// q′/q, 1/m.
-    fade_rate: f64,
-}
-
-/// The conservative rule's fade q(λ) of a hit on a face that overlaps the strip's own plate
-/// (λ < 0, the ray starting inside the other plate), and dq/dλ: 1 for λ ≥ 0, falling smoothly
-/// (smoothstep) to 0 at the floor λ = −t/2 (t the thinner plate), past which hits are dropped.
-/// The hit's cover is multiplied by q, so its force and energy, and the share of the strip it
-/// screens from the face behind it, vanish continuously instead of jumping by P(h_min)·Δs
-/// where λ crosses the floor: plates that cross at a steep angle near a contact have strips
-/// whose λ runs through the floor within a fraction of a picometre of travel. The ray rule
-/// still drops such hits at the floor. Walls (an infinite `floor`) do not fade.
-#[inline]
-fn fade(lam: f64, floor: f64) -> (f64, f64) {
-    if lam >= 0.0 || !floor.is_finite() {
-        return (1.0, 0.0);
-    }
-    let t = ((lam - floor) / -floor).clamp(0.0, 1.0);
-    (t * t * (3.0 - 2.0 * t), 6.0 * t * (1.0 - t) / -floor)
-}
-
-/// Evaluate the law of `hit` from a strip of body `i` (energies only when `with_w`, or for a
-/// hit that fades under the `conservative` rule).
-fn strip_law(
-    hit: &Hit,
-    d: V2,
-    i: usize,
-    (bodies, tables, conservative): (&Bodies, &PairTables, bool),
-    with_w: bool,
-) -> StripLaw {
-    let (t, h, cos2, floor) = match hit.on.target {
-        Target::None => return StripLaw::default(),
-        Target::Body(j, _, _) => {
-            let ju = j as usize;
-            let floor = -0.5 * bodies.thick[i].min(bodies.thick[ju]);
-            let t = tables.get(bodies.mineral[i], bodies.mineral[ju]);
-            (t, hit.lam, 1.0, floor)
-        }
-        Target::Wall(w) => {
-            let c = d.dot(&wall_normal(w));
-            (
-                tables.wall(bodies.mineral[i]),
-                2.0 * hit.lam,
-                c * c,
-                f64::NEG_INFINITY,
-            )
-        }
-    };
-    let (q, dq) = if conservative {
-        fade(hit.lam, floor)
-    } else {
-        (1.0, 0.0)
-    };
-    let (p, dp) = t.eval(h);
-    let fading = q < 1.0;
-    let w_raw = if with_w || fading { t.energy(h) } else { 0.0 };
-    let r = hit.on.taper;
-    // The cover carries q, so the energy is ½Δs·cover·q·W: its λ-gradient adds −q′W to qP,
-    // that is −(q′/q)W to P on the faded cover. Both change with λ at the rate q′P + q″W: a
-    // stiffness.
-    let (p_eff, fade_k) = if fading {
-        (
-            p - dq / q * w_raw,
-            dq * p.abs() + 6.0 / (floor * floor) * w_raw.abs(),
-        )
-    } else {
-        (p, 0.0)
-    };
-    StripLaw {
-        p: r * p_eff,
-        dp: r * dp,
-        w: r * cos2 * w_raw,
-        w_raw,
-        h_cut: t.h_cut,
-        fade: q,
-        fade_k: r * fade_k,
-        fade_rate: if fading { dq / q } else { 0.0 },
-    }
-}
-
-/// Below this |sin| between a ray and the target's axis the facing is dropped
-/// ([`Facing::between`]); up to [`TAPER_HI`] its strips fade in smoothly, so the strip energy
-/// has no step where a plate turns through the cut.
-const TAPER_LO: f64 = 0.05;
-const TAPER_HI: f64 = 0.1;
-
-/// Taper r of a facing whose rays run along `d` onto a face of axis `ub`, and ∂r/∂θ_b.
-fn taper(d: V2, ub: V2) -> (f64, f64) {
-    let den = cross(d, ub);
-    let x = den.abs();
-    if x >= TAPER_HI {
-        return (1.0, 0.0);
-    }
-    let t = ((x - TAPER_LO) / (TAPER_HI - TAPER_LO)).max(0.0);
-    let r = t * t * (3.0 - 2.0 * t);
-    // ∂den/∂θ_b = d·u_b.
-    let dr = 6.0 * t * (1.0 - t) / (TAPER_HI - TAPER_LO) * den.signum() * d.dot(&ub);
-    (r, dr)
-}
-
-/// Outward normal of wall `w` (0 bottom, 1 top, 2 left, 3 right).
-fn wall_normal(w: u8) -> V2 {
-    match w {
-        0 => V2::new(0.0, -1.0),
-        1 => V2::new(0.0, 1.0),
-        2 => V2::new(-1.0, 0.0),
-        _ => V2::new(1.0, 0.0),
-    }
-}
-
-/// The force of a moving cover edge: `g` = ∂E/∂ξ_e, where ξ_e = (e − c_i)·u is the position
-/// along i's axis of the ray through j's face corner e (`corner`, relative to i's centre;
-/// j's centre at `rel`). On i: g u at its centre and g (e × u); on j the opposite force and
-/// −g ((e − c_j) × u). The moments balance, as the energy does not change when the pair turns
-/// as one.
-fn edge_force(g: f64, u: V2, corner: V2, rel: V2, f: &mut V2, torque: &mut f64, r: &mut Reaction) {
-    *f += u * g;
-    *torque += g * cross(corner, u);
-    r.f -= u * g;
-    r.torque -= g * cross(corner - rel, u);
-}
-
-/// Hits kept per strip and side. The ray rule ranks the nearest two; the conservative rule
-/// screens along all three, so that where a strip sees one face and, behind it, the two joined
-/// segments of another plate meeting over the strip, the share left behind the nearest goes to
-/// both segments (ranked as one face, [`body_pass`]) and does not swap from one to the other
-/// where their distances cross (a jump in the energy of ½Δs·W·|c₁ − c₂|).
-const SLOTS: usize = 3;
-
-/// Width in λ, m, over which the conservative rule blends the two orders of a strip's two
-/// nearest faces of different plates (or a face and a wall) where their distances cross.
-const BLEND_WIDTH: f64 = 0.25e-9;
-
-/// Half width, in units of a strip's cover, of the band over which the conservative rule
-/// smooths the share of a face of several joined segments where its cover c meets the rest
-/// R it is left. The share min(c, R) has a kink there, and a force jump of
-/// ½Δs·(W̃ − W̃_behind)·∂c/∂x where a cover changes with position: the joined segments of a
-/// plate lying over a strip sit right at it (their covers add up to the strip's capacity,
-/// give or take the joint's opening, which shows the face behind through the gap), and the
-/// joint chattered across the jump. The band is scaled by how evenly the members share the
-/// cover ([`band_of`]), so it closes as one member's cover vanishes and the face's share
-/// meets a lone face's exact min: a lone face's cover never exceeds the capacity, and one that
-/// filled it exactly (a plate over the whole strip) would otherwise sit in the band's middle
-/// and lose a quarter of its width to the faces behind.
-const SCREEN_BAND: f64 = 0.05;
-
-/// A face of a strip under the conservative rule (a body's joined segments ranked as one, or
-/// a wall): its members' total cover c, its share G of the rest R it is left, ∂G/∂c, ∂G/∂R,
-/// and whether it has several members.
-#[derive(Debug, Clone, Copy, Default)]
-struct Face {
-    cover: f64,
-    share: f64,
-    d_cover: f64,
-    d_rest: f64,
-    several: bool,
-}
-
-/// The band half width b of a face whose members (`member`, ranks of `hits`) have the total
-/// cover `cg`, and ∂b/∂c_m per member: 2·SCREEN_BAND·(1 − Σ(c_k/c_g)²), which is
-/// SCREEN_BAND for two equal covers and vanishes with either.
-fn band_of(hits: &[Hit; SLOTS], member: &[bool; SLOTS], cg: f64) -> (f64, [f64; SLOTS]) {
-    let mut d = [0.0; SLOTS];
-    if cg <= 0.0 {
-        return (0.0, d);
-    }
-    let sq: f64 = (0..SLOTS)
-        .filter(|&m| member[m])
-        .map(|m| (hits[m].cover / cg).powi(2))
-        .sum();
-    for m in (0..SLOTS).filter(|&m| member[m]) {
-        d[m] = 2.0 * SCREEN_BAND * 2.0 / cg * (sq - hits[m].cover / cg);
-    }
-    (2.0 * SCREEN_BAND * (1.0 - sq), d)
-}
-
-/// The share G of a face of total cover `c` left the rest `rest` of a strip's capacity, with
-/// ∂G/∂c, ∂G/∂R and ∂G/∂b: min(c, R), smoothed over c − R ∈ (−b, b) as
-/// G = c − (c − R + b)²/4b, whose value and slopes meet both sides; never below 0.
-fn screen_share(c: f64, rest: f64, b: f64) -> (f64, f64, f64, f64) {
-    let x = c - rest;
-    if x <= -b {
-        (c, 1.0, 0.0, 0.0)
-    } else if x >= b {
-        (rest, 0.0, 1.0, 0.0)
-    } else {
-        let t = (x + b) / (2.0 * b);
-        let share = c - b * t * t;
-        if share > 0.0 {
-            (share, 1.0 - t, t, -(x + b) * (b - x) / (4.0 * b * b))
-        } else {
-            (0.0, 0.0, 0.0, 0.0)
-        }
-    }
-}
-
-/// The screening group of a hit: the plate of a body, each wall its own.
-fn hit_group(h: &Hit, bodies: &Bodies) -> Option<u32> {
-    match h.on.target {
-        Target::Body(j, _, _) => Some(bodies.plate[j as usize]),
-        Target::Wall(w) => Some(u32::MAX - w as u32),
-        Target::None => None,
-    }
-}
-
-/// The nearest hit of another group than the nearest one, when it lies within
-/// [`BLEND_WIDTH`] of it: its rank, and Δλ/width.
-fn blend_pair(hits: &[Hit; SLOTS], ranks: usize, bodies: &Bodies) -> Option<(usize, f64)> {
-    let g0 = hit_group(&hits[0], bodies)?;
-    let rb = (1..ranks).find(|&r| matches!(hit_group(&hits[r], bodies), Some(g) if g != g0))?;
-    let dl = hits[rb].lam - hits[0].lam;
-    (dl < BLEND_WIDTH).then_some((rb, dl / BLEND_WIDTH))
-}
-
-/// The hits with the group of rank `rb` moved to the front, the rest in their order.
-fn swap_front(hits: &[Hit; SLOTS], ranks: usize, rb: usize, bodies: &Bodies) -> [Hit; SLOTS] {
-    let gb = hit_group(&hits[rb], bodies);
-    let mut out = [NO_HIT; SLOTS];
-    let front = (0..ranks).filter(|&r| hit_group(&hits[r], bodies) == gb);
-    let back = (0..ranks).filter(|&r| hit_group(&hits[r], bodies) != gb);
-    for (o, r) in out.iter_mut().zip(front.chain(back)) {
-        *o = hits[r];
-    }
-    out
-}
-
-/// |cos| between a ray along `d` and the normal of the face it hits (at least 0.1).
-fn hit_cos(h: &Hit, d: V2, segs: &[Segment]) -> f64 {
-    let n = match h.on.target {
-        Target::Body(j, _, _) => segs[j as usize].normal(),
-        Target::Wall(w) => wall_normal(w),
-        Target::None => return 1.0,
-    };
-    d.dot(&n).abs().max(0.1)
-}
-
-/// Keep the [`SLOTS`] nearest hits of a strip, nearest first (ties in the order offered).
-#[inline]
-fn offer(slots: &mut [Offer], h: Offer) {
-    let mut p = slots.len();
-    if h.lam >= slots[p - 1].lam {
-        return;
-    }
-    while p > 1 && h.lam < slots[p - 2].lam {
-        slots[p - 1] = slots[p - 2];
-        p -= 1;
-    }
-    slots[p - 1] = h;
-}
 
 /// Body i's own pass: its strips against neighbours and walls, and its wall contacts.
 ///
@@ -498,150 +161,8 @@ pub(super) fn body_pass<const CONS: bool>(
     best.resize(2 * ranks * k, NO_OFFER);
     facings.clear();
     let nbrs = inter.neighbours(i);
-    for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
-        let ju = j as usize;
-        let rel = cell.image(segs[ju].center, img) - si.center;
-        let mut sj = segs[ju];
-        sj.center = si.center + rel;
-        let floor = -0.5 * si.thick.min(sj.thick);
-        for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
-            let Some(f) = Facing::between_over(&si, &sj, rel, side, fringe.lo, fringe.hi) else {
-                continue;
-            };
-            // λ is linear in ξ: a face behind the floor at both ends of the interval is
-            // behind it at every strip.
-            if f.lambda0 + f.lambda1 * f.xi_lo <= floor && f.lambda0 + f.lambda1 * f.xi_hi <= floor
-            {
-                continue;
-            }
-            let (taper, taper_d) = if cons {
-                taper(nrm * side, sj.axis)
-            } else {
-                (1.0, 0.0)
-            };
-            let fidx = facings.len() as u32;
-            facings.push(FacingRec {
-                target: Target::Body(j, img, e as u32),
-                lam1: f.lambda1,
-                xlo: f.xi_lo,
-                xhi: f.xi_hi,
-                taper,
-                taper_d,
-            });
-            // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi] (truncation is
-            // the floor of a non-negative number, and the ceiling follows from it).
-            if cons {
-                // Centres whose hat reaches into [xi_lo, xi_hi].
-                let s_lo = ((f.xi_lo - x_start) / ds - 1.5).floor().max(0.0) as usize;
-                let s_hi = (((f.xi_hi - x_start) / ds + 0.5).ceil().max(0.0) as usize).min(k);
-                for (s, &cap_s) in caps.iter().enumerate().take(s_hi).skip(s_lo) {
-                    let h = hat(s);
-                    let lam = f.lambda0 + f.lambda1 * h.c;
-                    if lam <= floor {
-                        continue;
-                    }
-                    // A hat wholly inside the facing interval is covered to its capacity.
-                    let whole = (s > 0 || f.xi_lo == f64::NEG_INFINITY)
-                        && (s + 1 < k || f.xi_hi == f64::INFINITY)
-                        && f.xi_lo <= h.c - ds
-                        && f.xi_hi >= h.c + ds;
-                    let share = if whole {
-                        cap_s
-                    } else {
-                        fringe.weighted(f.xi_lo, f.xi_hi, &h) / ds
-                    };
-                    let cover = share * fade(lam, floor).0;
-                    if cover > 0.0 {
-                        let base = ranks * (side_idx * k + s);
-                        offer(
-                            &mut best[base..base + ranks],
-                            Offer {
-                                lam,
-                                cover,
-                                xi: h.c,
-                                facing: fidx,
-                            },
-                        );
-                    }
-                }
-                continue;
-            }
-            let k_lo = ((f.xi_lo - x_start) / ds).max(0.0) as usize;
-            let x_hi = (f.xi_hi - x_start) / ds;
-            let k_hi = if x_hi > 0.0 {
-                let t = x_hi as usize;
-                (if (t as f64) < x_hi { t + 1 } else { t }).min(k)
-            } else {
-                0
-            };
-            for s in k_lo..k_hi {
-                let x0 = x_start + s as f64 * ds;
-                let lo = x0.max(f.xi_lo);
-                let hi = (x0 + ds).min(f.xi_hi);
-                if hi <= lo {
-                    continue;
-                }
-                let xi = 0.5 * (lo + hi);
-                let lam = f.lambda0 + f.lambda1 * xi;
-                if lam > floor {
-                    let base = ranks * (side_idx * k + s);
-                    offer(
-                        &mut best[base..base + ranks],
-                        Offer {
-                            lam,
-                            cover: (hi - lo) / ds,
-                            xi,
-                            facing: fidx,
-                        },
-                    );
-                }
-            }
-        }
-    }
-    // Walls: bottom (y = 0), top (y = top) and, without periodicity, x = 0 and x = width;
-    // facing w0 + w is wall w.
-    let w0 = facings.len() as u32;
-    for w in 0..4 {
-        facings.push(FacingRec {
-            target: Target::Wall(w),
-            ..NO_FACING_REC
-        });
-    }
-    for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
-        let d = nrm * side;
-        let base_pt = si.center + nrm * (side * 0.5 * si.thick);
-        for (s, &cover) in caps.iter().enumerate() {
-            let xi = x_start + (s as f64 + 0.5) * ds;
-            let p = base_pt + u * xi;
-            let base = ranks * (side_idx * k + s);
-            let slots = &mut best[base..base + ranks];
-            let mut consider = |lam: f64, w: u8| {
-                if lam > -0.5 * si.thick {
-                    offer(
-                        slots,
-                        Offer {
-                            lam,
-                            cover,
-                            xi,
-                            facing: w0 + w as u32,
-                        },
-                    );
-                }
-            };
-            if d.y < -1e-3 {
-                consider(-p.y / d.y, 0);
-            } else if d.y > 1e-3 {
-                consider((cell.top - p.y) / d.y, 1);
-            }
-            if !cell.periodic {
-                if d.x < -1e-3 {
-                    consider(-p.x / d.x, 2);
-                } else if d.x > 1e-3 {
-                    consider((cell.width - p.x) / d.x, 3);
-                }
-            }
-        }
-    }
+    gather_faces::<CONS>(&si, nbrs, (segs, cell), (&layout, caps), facings, best);
+    gather_walls(&si, cell, (&layout, caps), ranks, facings, best);
     let mut last_partner = u32::MAX;
     for (idx, offers) in best.chunks_exact(ranks).enumerate() {
         let hits: [Hit; SLOTS] =
@@ -1104,7 +625,191 @@ pub(super) fn body_pass<const CONS: bool>(
             }
         }
     }
-    // Mechanical contact of the rounded ends with the walls (frictionless).
+    wall_contacts(&si, ff, cell, energy, out);
+}
+
+/// The facings of body i (pose `si`) on its neighbours `nbrs`, one per neighbour face that a
+/// side's rays reach, in the list's order, and the nearest hits of each strip on them (the
+/// conservative rule's hats, or the ray rule's sharp strips).
+fn gather_faces<const CONS: bool>(
+    si: &Segment,
+    nbrs: &[Neighbour],
+    (segs, cell): (&[Segment], &Cell),
+    (layout, caps): (&Layout, &[f64]),
+    facings: &mut Vec<FacingRec>,
+    best: &mut [Offer],
+) {
+    let Layout {
+        fringe,
+        k,
+        ds,
+        x_start,
+    } = *layout;
+    let cons = CONS;
+    let hat = |s: usize| layout.hat(s);
+    let ranks = if cons { SLOTS } else { 2 };
+    let nrm = si.normal();
+    for (e, &Neighbour { j, img, .. }) in nbrs.iter().enumerate() {
+        let ju = j as usize;
+        let rel = cell.image(segs[ju].center, img) - si.center;
+        let mut sj = segs[ju];
+        sj.center = si.center + rel;
+        let floor = -0.5 * si.thick.min(sj.thick);
+        for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
+            let Some(f) = Facing::between_over(si, &sj, rel, side, fringe.lo, fringe.hi) else {
+                continue;
+            };
+            // λ is linear in ξ: a face behind the floor at both ends of the interval is
+            // behind it at every strip.
+            if f.lambda0 + f.lambda1 * f.xi_lo <= floor && f.lambda0 + f.lambda1 * f.xi_hi <= floor
+            {
+                continue;
+            }
+            let (taper, taper_d) = if cons {
+                taper(nrm * side, sj.axis)
+            } else {
+                (1.0, 0.0)
+            };
+            let fidx = facings.len() as u32;
+            facings.push(FacingRec {
+                target: Target::Body(j, img, e as u32),
+                lam1: f.lambda1,
+                xlo: f.xi_lo,
+                xhi: f.xi_hi,
+                taper,
+                taper_d,
+            });
+            // Strips whose extent [ξ − ds/2, ξ + ds/2] meets [xi_lo, xi_hi] (truncation is
+            // the floor of a non-negative number, and the ceiling follows from it).
+            if cons {
+                // Centres whose hat reaches into [xi_lo, xi_hi].
+                let s_lo = ((f.xi_lo - x_start) / ds - 1.5).floor().max(0.0) as usize;
+                let s_hi = (((f.xi_hi - x_start) / ds + 0.5).ceil().max(0.0) as usize).min(k);
+                for (s, &cap_s) in caps.iter().enumerate().take(s_hi).skip(s_lo) {
+                    let h = hat(s);
+                    let lam = f.lambda0 + f.lambda1 * h.c;
+                    if lam <= floor {
+                        continue;
+                    }
+                    // A hat wholly inside the facing interval is covered to its capacity.
+                    let whole = (s > 0 || f.xi_lo == f64::NEG_INFINITY)
+                        && (s + 1 < k || f.xi_hi == f64::INFINITY)
+                        && f.xi_lo <= h.c - ds
+                        && f.xi_hi >= h.c + ds;
+                    let share = if whole {
+                        cap_s
+                    } else {
+                        fringe.weighted(f.xi_lo, f.xi_hi, &h) / ds
+                    };
+                    let cover = share * fade(lam, floor).0;
+                    if cover > 0.0 {
+                        let base = ranks * (side_idx * k + s);
+                        offer(
+                            &mut best[base..base + ranks],
+                            Offer {
+                                lam,
+                                cover,
+                                xi: h.c,
+                                facing: fidx,
+                            },
+                        );
+                    }
+                }
+                continue;
+            }
+            let k_lo = ((f.xi_lo - x_start) / ds).max(0.0) as usize;
+            let x_hi = (f.xi_hi - x_start) / ds;
+            let k_hi = if x_hi > 0.0 {
+                let t = x_hi as usize;
+                (if (t as f64) < x_hi { t + 1 } else { t }).min(k)
+            } else {
+                0
+            };
+            for s in k_lo..k_hi {
+                let x0 = x_start + s as f64 * ds;
+                let lo = x0.max(f.xi_lo);
+                let hi = (x0 + ds).min(f.xi_hi);
+                if hi <= lo {
+                    continue;
+                }
+                let xi = 0.5 * (lo + hi);
+                let lam = f.lambda0 + f.lambda1 * xi;
+                if lam > floor {
+                    let base = ranks * (side_idx * k + s);
+                    offer(
+                        &mut best[base..base + ranks],
+                        Offer {
+                            lam,
+                            cover: (hi - lo) / ds,
+                            xi,
+                            facing: fidx,
+                        },
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The walls as facings (facing w0 + w is wall w: 0 bottom, 1 top, 2 left, 3 right) and each
+/// strip's hits on the bottom and top platens and, without periodicity, the side walls.
+fn gather_walls(
+    si: &Segment,
+    cell: &Cell,
+    (layout, caps): (&Layout, &[f64]),
+    ranks: usize,
+    facings: &mut Vec<FacingRec>,
+    best: &mut [Offer],
+) {
+    let Layout { k, ds, x_start, .. } = *layout;
+    let (u, nrm) = (si.axis, si.normal());
+    let w0 = facings.len() as u32;
+    for w in 0..4 {
+        facings.push(FacingRec {
+            target: Target::Wall(w),
+            ..NO_FACING_REC
+        });
+    }
+    for (side_idx, side) in [(0usize, 1.0f64), (1, -1.0)] {
+        let d = nrm * side;
+        let base_pt = si.center + nrm * (side * 0.5 * si.thick);
+        for (s, &cover) in caps.iter().enumerate() {
+            let xi = x_start + (s as f64 + 0.5) * ds;
+            let p = base_pt + u * xi;
+            let base = ranks * (side_idx * k + s);
+            let slots = &mut best[base..base + ranks];
+            let mut consider = |lam: f64, w: u8| {
+                if lam > -0.5 * si.thick {
+                    offer(
+                        slots,
+                        Offer {
+                            lam,
+                            cover,
+                            xi,
+                            facing: w0 + w as u32,
+                        },
+                    );
+                }
+            };
+            if d.y < -1e-3 {
+                consider(-p.y / d.y, 0);
+            } else if d.y > 1e-3 {
+                consider((cell.top - p.y) / d.y, 1);
+            }
+            if !cell.periodic {
+                if d.x < -1e-3 {
+                    consider(-p.x / d.x, 2);
+                } else if d.x > 1e-3 {
+                    consider((cell.width - p.x) / d.x, 3);
+                }
+            }
+        }
+    }
+}
+
+/// Mechanical contact of the rounded ends of body i (pose `si`) with the walls (frictionless),
+/// and its smallest gaps to them.
+fn wall_contacts(si: &Segment, ff: &ForceField, cell: &Cell, energy: bool, out: &mut BodyOut) {
     let (e1, e2) = si.ends();
     let half_t = 0.5 * si.thick;
     let (kn, _) = ff.contact_stiffness(si.thick);
