@@ -741,7 +741,7 @@ components:
         runs: { $ref: '#/components/schemas/SweepRuns' }
     Prediction:
       type: object
-      required: [montmorillonite_fraction, cc, cs, source, runs, spread, estimates, theory, jobs]
+      required: [montmorillonite_fraction, cc, cs, source, runs, spread, estimates, theory, jobs, notes]
       additionalProperties: false
       properties:
         montmorillonite_fraction: { type: number, minimum: 0, maximum: 1 }
@@ -774,6 +774,10 @@ components:
           type: array
           description: With refine=true, the DEM runs queued or already in flight.
           items: { type: string, format: uuid }
+        notes:
+          type: array
+          description: "What to know before trusting the answer, in words: that it is the theory's reversible bound (its Cs equals its Cc) or interpolated between neighbouring fractions, that its runs fit stages that did not converge, or that they are small random samples whose size still decides Cc and Cs. Empty when none applies."
+          items: { type: string }
     IndexFit:
       type: object
       description: Least-squares slope −Δe/Δlog10 σ' over a stress range.

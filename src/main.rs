@@ -421,7 +421,7 @@ fn predict(a: PredictArgs) -> Result<(), String> {
             .map_err(|e| e.error)?;
         let f = spec.mixture.montmorillonite_fraction;
         let theory = claydem::service::sweeps::theory_at(&spec, f);
-        let out = claydem::service::predict::predict(f, &[], theory).to_json(f, &[]);
+        let out = claydem::service::predict::predict(f, &[], theory).to_json(&spec, &[]);
         println!(
             "{}",
             serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?

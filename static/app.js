@@ -716,7 +716,8 @@ function predictParams(fraction) {
 }
 
 // {montmorillonite_fraction, cc, cs, source: dem | interpolated | theory, runs, spread: {cc, cs},
-//  estimates: {cc, cs}: how many of those runs fit stages that did not converge}
+//  estimates: {cc, cs}: how many of those runs fit stages that did not converge,
+//  notes: what to know before trusting it, in words}
 function showPrediction(d, fraction) {
   const out = document.querySelector(".predict-out");
   out.dataset.fraction = String(fraction);
@@ -734,6 +735,14 @@ function showPrediction(d, fraction) {
   const est = Math.max(Number(d.estimates?.cc) || 0, Number(d.estimates?.cs) || 0);
   const estimate = est > 0 ? `; ${est} of them an estimate (its fit spans stages that did not converge)` : "";
   text($("#p-source"), `${src}${runs}${estimate}`);
+  const notes = $("#p-notes");
+  notes.replaceChildren(
+    ...(Array.isArray(d.notes) ? d.notes : []).filter((n) => typeof n === "string").map((n) => {
+      const li = document.createElement("li");
+      li.textContent = n;
+      return li;
+    }),
+  );
   text($("#p-error"), "");
 }
 

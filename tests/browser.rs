@@ -761,12 +761,16 @@ async fn run_page(c: &Client, base: &str) -> Result<(), String> {
              && document.querySelector('.predict-out').dataset.fraction === '0.6' \
              && /^[0-9.]+/.test(document.querySelector('#p-cc').textContent) \
              && document.querySelector('#p-source').textContent !== '–' \
-             && [document.querySelector('#p-cc').textContent, document.querySelector('#p-source').textContent]",
+             && (document.querySelector('#p-source').textContent.startsWith('dem') \
+                 || document.querySelector('#p-notes li') !== null) \
+             && [document.querySelector('#p-cc').textContent, document.querySelector('#p-source').textContent, \
+                 document.querySelector('#p-notes').textContent]",
             short,
-            "a prediction for fraction 0.6",
+            "a prediction for fraction 0.6, with its notes unless it rests on runs at 0.6",
         )
         .await;
         eprintln!("predict at 0.6: {shown}");
+        save_element_screenshot(c, "#predict", "predict.png").await;
         // A prediction whose runs include estimates says so: the server's answer for 0.7,
         // with its estimate counts replaced on the way to the page (a live run that misses
         // stages would take minutes), must show the larger count beside the source.

@@ -137,6 +137,13 @@ fn predict_without_a_server_answers_with_the_theory() {
     assert_eq!(p["source"], "theory");
     assert_eq!(p["cc"], p["theory"]["cc"]);
     assert!(p["cc"].as_f64().unwrap() > 0.0);
+    assert!(
+        p["notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("its Cs equals its Cc"),
+        "the theory's answer says it is the reversible bound: {p}"
+    );
     let bad = Command::new(BIN)
         .args(["predict", "--montmorillonite-fraction", "1.5"])
         .env_remove("CLAYDEM_SERVER")

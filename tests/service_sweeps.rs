@@ -112,6 +112,15 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
         "seed 2 is an estimate"
     );
     assert!(approx(&p.json["cc"], &sweep["table"][1]["cc"]["mean"]));
+    let notes = |p: &Value| p["notes"].as_array().unwrap().clone();
+    let dem_notes = notes(&p.json);
+    assert_eq!(
+        dem_notes.len(),
+        2,
+        "the estimate and the size: {dem_notes:?}"
+    );
+    assert!(dem_notes[0].as_str().unwrap().contains("1 (Cc) and 1 (Cs)"));
+    assert!(dem_notes[1].as_str().unwrap().contains("50 plates"));
 
     let p = t
         .get(
@@ -128,6 +137,7 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
     );
     let cc = p.json["cc"].as_f64().unwrap();
     assert!(cc >= a.min(b) && cc <= a.max(b), "{cc} between {a} and {b}");
+    assert!(notes(&p.json)[0].as_str().unwrap().contains("interpolated"));
 
     let p = t
         .get(
@@ -141,6 +151,12 @@ async fn predictions_come_from_runs_interpolation_or_theory() {
     assert_eq!(p.json["runs"], 0);
     assert_eq!(p.json["estimates"], Value::Null);
     assert_eq!(p.json["cc"], p.json["theory"]["cc"]);
+    let theory_notes = notes(&p.json);
+    assert_eq!(theory_notes.len(), 1, "{theory_notes:?}");
+    assert!(theory_notes[0]
+        .as_str()
+        .unwrap()
+        .contains("its Cs equals its Cc"));
 
     for (query, field) in [
         ("montmorillonite_fraction=2", "montmorillonite_fraction"),

@@ -10,7 +10,7 @@ use super::dynamics::{Bodies, Cell, ForceField, Forces, Integrator, Interactions
 use super::geometry::segment::V2;
 use super::mineral::MineralKind;
 use super::pairs::{self, Materials, PairTables};
-use super::result::{IndexFit, JobResult, Progress, RunError, StagePoint};
+use super::result::{IndexFit, JobResult, ParticleCounts, Progress, RunError, StagePoint};
 use super::sample::{self, Sample};
 use super::spec::{Fabric, JobSpec, Model, StripRule};
 use super::theory;
@@ -349,9 +349,30 @@ impl Scene {
 /// measured, from 5 to 80 plates, by far more than its spread over seeds.
 const SIZE_STILL_MATTERS: u32 = 80;
 
+/// Fewer plates of a mineral than this, but some, cannot represent it (issue #3: a warning).
+const FEW_PLATES: u32 = 10;
+
+/// What a user must know of a mineral present with fewer than [`FEW_PLATES`] plates.
+fn count_warnings(counts: &ParticleCounts) -> Vec<String> {
+    [
+        (MineralKind::Montmorillonite, counts.montmorillonite),
+        (MineralKind::Kaolinite, counts.kaolinite),
+    ]
+    .into_iter()
+    .filter(|&(_, n)| n > 0 && n < FEW_PLATES)
+    .map(|(k, n)| {
+        format!(
+            "only {n} {} plate{}: too few to represent that mineral; raise sample.particles",
+            k.name(),
+            if n == 1 { "" } else { "s" }
+        )
+    })
+    .collect()
+}
+
 /// What a user must know before trusting the indices of a small random sample: at its size they
 /// are known to depend on how many plates there are, not only on the clay.
-fn size_warning(spec: &JobSpec) -> Option<String> {
+pub fn size_warning(spec: &JobSpec) -> Option<String> {
     let n = spec.sample.particles;
     (spec.sample.fabric == Fabric::Random && n <= SIZE_STILL_MATTERS).then(|| {
         format!(
@@ -420,17 +441,7 @@ pub fn run_from(
     };
     // The sample's warnings, once: a resumed run has them from its checkpoint.
     if first == 0 {
-        for (k, n) in [
-            (MineralKind::Montmorillonite, counts.montmorillonite),
-            (MineralKind::Kaolinite, counts.kaolinite),
-        ] {
-            if n > 0 && n < 10 {
-                warnings.push(format!(
-                    "only {n} {} plates: too few to represent that mineral; raise sample.particles",
-                    k.name()
-                ));
-            }
-        }
+        warnings.extend(count_warnings(&counts));
         warnings.extend(size_warning(spec));
     }
     let budget = spec.solver.max_steps_per_stage;
@@ -636,6 +647,33 @@ mod tests {
         scene.bodies.pos[1].x -= 2.5 * w;
         scene.bodies.pos[2].x += 0.75 * w;
         assert!((scene.lateral_travel(&x0) - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_mineral_of_fewer_than_ten_plates_is_flagged_and_an_absent_one_not() {
+        let counts = |montmorillonite, kaolinite| ParticleCounts {
+            montmorillonite,
+            kaolinite,
+        };
+        assert_eq!(
+            count_warnings(&counts(1, 12)),
+            ["only 1 montmorillonite plate: too few to represent that mineral; raise sample.particles"]
+        );
+        let w = count_warnings(&counts(30, 9));
+        assert_eq!(w.len(), 1);
+        assert!(w[0].starts_with("only 9 kaolinite plates"), "{w:?}");
+        assert!(count_warnings(&counts(10, 10)).is_empty());
+        assert!(
+            count_warnings(&counts(0, 40)).is_empty(),
+            "fraction 0: no montmorillonite"
+        );
+        // From a spec: 12 plates of the 50 % mixture hold few of one mineral or the other.
+        let mut spec = JobSpec::default();
+        spec.model = Model::Dem;
+        spec.sample.particles = 12;
+        let (_, c) = Scene::build(&spec).unwrap();
+        assert_eq!(c.montmorillonite + c.kaolinite, 12);
+        assert!(!count_warnings(&c).is_empty(), "{c:?}");
     }
 
     #[test]

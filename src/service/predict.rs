@@ -146,11 +146,43 @@ pub struct Prediction {
 }
 
 impl Prediction {
-    /// The answer at fraction `f` as the API shows it (schema `Prediction`), with the ids of
-    /// the runs `refine` queued.
-    pub fn to_json(&self, f: f64, jobs: &[String]) -> Value {
+    /// What a user must know before trusting this answer to `spec`, in words: where it comes
+    /// from when that is not its own DEM runs, whether it rests on stages that did not converge,
+    /// and whether its runs are small enough for their size to decide it.
+    pub fn notes(&self, spec: &JobSpec) -> Vec<String> {
+        let mut notes = Vec::new();
+        match self.source {
+            "theory" => notes.push(
+                "no finished DEM run of this spec at or around this fraction: the answer is the \
+                 theory model's, the reversible bound of a parallel stack, so its Cs equals its \
+                 Cc (a clay swells far less than it compresses); refine queues the DEM runs \
+                 that answer it"
+                    .to_string(),
+            ),
+            "interpolated" => notes.push(
+                "interpolated between the DEM runs at the nearest fractions on either side"
+                    .to_string(),
+            ),
+            _ => {}
+        }
+        if let Some((cc, cs)) = self.estimates.filter(|&(cc, cs)| cc.max(cs) > 0) {
+            notes.push(format!(
+                "of the {} DEM runs behind it, {} (Cc) and {} (Cs) fit stages that did not \
+                 converge: an estimate from budget-bound states",
+                self.runs, cc, cs
+            ));
+        }
+        if self.runs > 0 {
+            notes.extend(crate::dem::oedometer::size_warning(spec));
+        }
+        notes
+    }
+
+    /// The answer to `spec` as the API shows it (schema `Prediction`), with the ids of the
+    /// runs `refine` queued.
+    pub fn to_json(&self, spec: &JobSpec, jobs: &[String]) -> Value {
         json!({
-            "montmorillonite_fraction": f,
+            "montmorillonite_fraction": spec.mixture.montmorillonite_fraction,
             "cc": self.cc,
             "cs": self.cs,
             "source": self.source,
@@ -159,6 +191,7 @@ impl Prediction {
             "estimates": self.estimates.map(|(cc, cs)| json!({"cc": cc, "cs": cs})),
             "theory": self.theory,
             "jobs": jobs,
+            "notes": self.notes(spec),
         })
     }
 }
@@ -301,7 +334,7 @@ pub async fn handler(
     if refine {
         jobs = refine_runs(&state, &spec, seeds).await?;
     }
-    Ok(Json(p.to_json(f, &jobs)))
+    Ok(Json(p.to_json(&spec, &jobs)))
 }
 
 /// Queue the DEM runs of `spec` with seeds `seed..seed+seeds` that are neither done nor in
@@ -394,6 +427,45 @@ mod tests {
         let p = predict(0.75, &runs[..3], TH);
         assert_eq!(p.source, "theory", "never extrapolates past the last run");
         assert_eq!(p.cc, Some(9.0));
+    }
+
+    #[test]
+    fn notes_say_where_an_answer_comes_from_and_what_holds_it_back() {
+        let run = |fraction, estimate| Run {
+            fraction,
+            cc: Some(Index {
+                value: 1.0,
+                estimate,
+            }),
+            cs: Some(Index {
+                value: 0.1,
+                estimate: false,
+            }),
+        };
+        let mut large = JobSpec::default();
+        large.sample.particles = 1000;
+        let mut small = large.clone();
+        small.sample.particles = 20;
+        let has = |notes: &[String], word: &str| notes.iter().any(|n| n.contains(word));
+        // Converged runs of a large sample at the fraction itself: nothing to say.
+        let exact = predict(0.5, &[run(0.5, false), run(0.5, false)], TH);
+        assert_eq!(exact.notes(&large), Vec::<String>::new());
+        // The same runs of a small random sample: its size decides the answer.
+        let notes = exact.notes(&small);
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(has(&notes, "20 plates"), "{notes:?}");
+        // An estimate among them is counted by index.
+        let notes = predict(0.5, &[run(0.5, true), run(0.5, false)], TH).notes(&large);
+        assert!(
+            has(&notes, "of the 2 DEM runs behind it, 1 (Cc) and 0 (Cs)"),
+            "{notes:?}"
+        );
+        let notes = predict(0.25, &[run(0.0, false), run(0.5, false)], TH).notes(&large);
+        assert!(has(&notes, "interpolated"), "{notes:?}");
+        // No run: the theory, whose Cs is its Cc, and no word on sizes it did not run.
+        let notes = predict(0.5, &[], TH).notes(&small);
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(has(&notes, "its Cs equals its Cc"), "{notes:?}");
     }
 
     fn spec_from_params_ok(q: &HashMap<String, String>) -> ApiResult<JobSpec> {
