@@ -128,13 +128,24 @@ pub fn spec_from_params(
     Ok(spec)
 }
 
+/// Where a prediction's answer comes from, fastest first (schema `Prediction.source`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// Finished DEM runs of the spec itself (any seed).
+    Dem,
+    /// PCHIP between the DEM runs at the nearest fractions on either side.
+    Interpolated,
+    /// The theory model of a parallel stack (no run to go on).
+    Theory,
+}
+
 /// The answer of a prediction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prediction {
     pub cc: Option<f64>,
     pub cs: Option<f64>,
-    /// `dem`, `interpolated` or `theory`.
-    pub source: &'static str,
+    pub source: Source,
     /// DEM runs the answer rests on.
     pub runs: usize,
     /// Standard deviation over seeds (dem), the larger of the neighbours' (interpolated).
@@ -152,18 +163,18 @@ impl Prediction {
     pub fn notes(&self, spec: &JobSpec) -> Vec<String> {
         let mut notes = Vec::new();
         match self.source {
-            "theory" => notes.push(
+            Source::Theory => notes.push(
                 "no finished DEM run of this spec at or around this fraction: the answer is the \
                  theory model's, the reversible bound of a parallel stack, so its Cs equals its \
                  Cc (a clay swells far less than it compresses); refine queues the DEM runs \
                  that answer it"
                     .to_string(),
             ),
-            "interpolated" => notes.push(
+            Source::Interpolated => notes.push(
                 "interpolated between the DEM runs at the nearest fractions on either side"
                     .to_string(),
             ),
-            _ => {}
+            Source::Dem => {}
         }
         if let Some((cc, cs)) = self.estimates.filter(|&(cc, cs)| cc.max(cs) > 0) {
             notes.push(format!(
@@ -242,7 +253,7 @@ pub fn predict(f: f64, runs: &[Run], theory: TheoryIndices) -> Prediction {
         return Prediction {
             cc: cc.map(|m| m.mean),
             cs: cs.map(|m| m.mean),
-            source: "dem",
+            source: Source::Dem,
             runs: exact.len(),
             spread: Some((cc.map(|m| m.std), cs.map(|m| m.std))),
             estimates: Some((cc.map_or(0, |m| m.estimates), cs.map_or(0, |m| m.estimates))),
@@ -256,7 +267,7 @@ pub fn predict(f: f64, runs: &[Run], theory: TheoryIndices) -> Prediction {
         return Prediction {
             cc: Some(v),
             cs: cs.map(|c| c.0),
-            source: "interpolated",
+            source: Source::Interpolated,
             runs,
             spread: Some((
                 Some(lo.std.max(hi.std)),
@@ -272,7 +283,7 @@ pub fn predict(f: f64, runs: &[Run], theory: TheoryIndices) -> Prediction {
     Prediction {
         cc: theory.cc,
         cs: theory.cs,
-        source: "theory",
+        source: Source::Theory,
         runs: 0,
         spread: None,
         estimates: None,
@@ -383,9 +394,9 @@ mod tests {
         cs: Some(0.9),
     };
 
-    #[test]
-    fn exact_runs_win_then_interpolation_then_theory() {
-        let run = |fraction, cc, cs, estimate| Run {
+    /// A finished run at `fraction`; `estimate` marks its Cc as fitted to unconverged stages.
+    fn run(fraction: f64, cc: f64, cs: f64, estimate: bool) -> Run {
+        Run {
             fraction,
             cc: Some(Index {
                 value: cc,
@@ -395,7 +406,11 @@ mod tests {
                 value: cs,
                 estimate: false,
             }),
-        };
+        }
+    }
+
+    #[test]
+    fn exact_runs_win_then_interpolation_then_theory() {
         let runs = [
             run(0.0, 0.2, 0.02, true),
             run(0.5, 1.0, 0.1, false),
@@ -403,7 +418,7 @@ mod tests {
             run(1.0, 2.0, 0.3, false),
         ];
         let p = predict(0.5, &runs, TH);
-        assert_eq!((p.source, p.runs), ("dem", 2));
+        assert_eq!((p.source, p.runs), (Source::Dem, 2));
         assert!((p.cc.unwrap() - 1.1).abs() < 1e-12);
         assert_eq!(
             p.estimates,
@@ -411,7 +426,7 @@ mod tests {
             "one of the two Cc fits is an estimate"
         );
         let p = predict(0.25, &runs, TH);
-        assert_eq!((p.source, p.runs), ("interpolated", 3));
+        assert_eq!((p.source, p.runs), (Source::Interpolated, 3));
         let cc = p.cc.unwrap();
         assert!((0.2..=1.1).contains(&cc), "{cc}");
         assert_eq!(
@@ -422,26 +437,20 @@ mod tests {
         let p = predict(0.75, &runs, TH);
         assert_eq!(p.estimates, Some((1, 0)));
         let p = predict(1.0 + 1e-3, &runs[..3], TH);
-        assert_eq!(p.source, "theory");
+        assert_eq!(p.source, Source::Theory);
         assert_eq!(p.estimates, None);
         let p = predict(0.75, &runs[..3], TH);
-        assert_eq!(p.source, "theory", "never extrapolates past the last run");
+        assert_eq!(
+            p.source,
+            Source::Theory,
+            "never extrapolates past the last run"
+        );
         assert_eq!(p.cc, Some(9.0));
     }
 
     #[test]
     fn notes_say_where_an_answer_comes_from_and_what_holds_it_back() {
-        let run = |fraction, estimate| Run {
-            fraction,
-            cc: Some(Index {
-                value: 1.0,
-                estimate,
-            }),
-            cs: Some(Index {
-                value: 0.1,
-                estimate: false,
-            }),
-        };
+        let run = |fraction, estimate| run(fraction, 1.0, 0.1, estimate);
         let mut large = JobSpec::default();
         large.sample.particles = 1000;
         let mut small = large.clone();
