@@ -112,6 +112,11 @@ async fn identical_spec_is_a_cache_hit_and_a_changed_field_is_not() {
     );
     let jobs = t.get("/api/jobs", &[]).await;
     assert_eq!(jobs.json["total"], 1, "no new job for a cache hit");
+    // The finished job's last report is its last stage, done: no "stage 0 of 13" left over.
+    let current = &hit.json["current"];
+    assert_eq!(current["fraction"], 1.0, "{current}");
+    assert_eq!(current["stage"], 12, "{current}");
+    assert_eq!(hit.json["stage"], 12);
 
     let mut other = spec.clone();
     other["fluid"]["concentration_mol_per_l"] = json!(0.02);

@@ -33,7 +33,7 @@ pub use checkpoint::Checkpoint;
 pub use result::{JobResult, Progress, RunError};
 pub use spec::{JobSpec, Model, SpecError};
 
-/// Run a validated job: the theory model at once, or the DEM oedometer with progress reports
+/// Run a validated job: the theory model at once (one progress report, of its end), or the DEM oedometer with progress reports
 /// through `progress` and a stop when `cancel` is set.
 pub fn run(
     spec: &JobSpec,
@@ -54,7 +54,21 @@ pub fn run_from(
 ) -> Result<JobResult, RunError> {
     spec.validate()?;
     match spec.model {
-        Model::Theory => Ok(theory::run(spec)),
+        Model::Theory => {
+            let result = theory::run(spec);
+            // It is computed at once: one report, of its last stage done.
+            if let Some(last) = result.curve.last() {
+                progress(&Progress {
+                    stage: result.curve.len() - 1,
+                    stages: result.curve.len(),
+                    step: 0,
+                    void_ratio: last.void_ratio,
+                    unbalanced_ratio: 0.0,
+                    fraction: 1.0,
+                });
+            }
+            Ok(result)
+        }
         // The solve runs on a worker of its pool: called from outside one (the command line),
         // every parallel loop of every step would otherwise be handed to the pool and waited
         // for, a thread wake-up each.
