@@ -101,7 +101,9 @@ type SceneRef<'a> = (
 ///
 /// `CONS` is the force field's `conservative`, a constant so that each rule's pass is compiled
 /// without the other's branches and with its own number of ranks: with both in one body the
-/// ray rule's pass ran about 30 % slower (the same results bit for bit).
+/// ray rule's pass ran about 30 % slower (the same results bit for bit). For the same reason
+/// the screening and the gains stay inline: moved into functions of `screen.rs` returning
+/// their shares as a struct, the same bits took 4.6 % more instructions (cachegrind).
 pub(super) fn body_pass<const CONS: bool>(
     i: usize,
     (bodies, layouts, segs, cell, tables, ff, inter): SceneRef,
