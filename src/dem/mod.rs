@@ -33,8 +33,8 @@ pub use checkpoint::Checkpoint;
 pub use result::{JobResult, Progress, RunError};
 pub use spec::{JobSpec, Model, SpecError};
 
-/// Run a validated job: the theory model at once (one progress report, of its end), or the DEM oedometer with progress reports
-/// through `progress` and a stop when `cancel` is set.
+/// Run a validated job: the theory model at once (one progress report, of its end), or the
+/// DEM oedometer with progress reports through `progress` and a stop when `cancel` is set.
 pub fn run(
     spec: &JobSpec,
     progress: &mut (dyn FnMut(&Progress) + Send),
