@@ -315,8 +315,9 @@ pub struct SampleSpec {
     pub seed: u64,
     pub fabric: Fabric,
     pub lateral_boundary: LateralBoundary,
-    /// Void ratio of the generated sample before the first stage; `None` starts from the
-    /// theory model's void ratio at the first stage.
+    /// Void ratio of a generated `random` sample before the first stage; `None` starts from
+    /// 1.2 times the theory model's void ratio at the first stage (`oedometer::Scene::build`).
+    /// A `parallel` stack starts at the theory's gaps whatever this is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub initial_void_ratio: Option<f64>,
 }
