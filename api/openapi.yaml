@@ -527,7 +527,7 @@ components:
           oneOf:
             - { $ref: '#/components/schemas/ProgressView' }
             - { type: 'null' }
-        attempts: { type: integer, minimum: 0, description: 'Times the job was started. A DEM job started again after an interruption resumes from the checkpoint it kept after its last finished stage.' }
+        attempts: { type: integer, minimum: 0, description: 'Times the job was started. A DEM job started again after an interruption resumes from the checkpoint it kept last: after each stage and every 5000 steps within one.' }
         cc: { type: [number, 'null'], description: Compression index when succeeded. }
         cs: { type: [number, 'null'], description: Swelling index when succeeded. }
         error: { type: [string, 'null'], description: Why the job failed or was cancelled. }

@@ -45,10 +45,10 @@ enum Command {
         /// as it comes, so `tail -f` follows a long run.
         #[arg(long, value_name = "FILE")]
         trace: Option<PathBuf>,
-        /// Keep the run's state after every stage in this file (written to FILE.tmp, then
-        /// renamed over it, so it is always whole), and if it exists, go on from it: a run
-        /// stopped by a kill, a crash or a reboot resumes at its last finished stage and ends
-        /// with the uninterrupted run's result (but for the wall time). The file is removed
+        /// Keep the run's state after every stage and every 5000 steps of a stage in this file
+        /// (written to FILE.tmp, then renamed over it, so it is always whole), and if it exists,
+        /// go on from it: a run stopped by a kill, a crash or a reboot resumes where it was kept
+        /// and ends with the uninterrupted run's result (but for the wall time). The file is removed
         /// when the run ends; one of another spec is refused. A resumed run appends to --trace.
         #[arg(long, value_name = "FILE")]
         checkpoint: Option<PathBuf>,
@@ -245,15 +245,23 @@ fn run(
         .transpose()?
         .flatten();
     if let (Some(c), Some(path)) = (&resume, &checkpoint) {
+        let steps = c.in_stage.as_ref().map_or(0, |s| s.stage.steps);
+        let at = if steps > 0 {
+            format!("at step {steps} of stage {}", c.next_stage() + 1)
+        } else {
+            format!("after stage {}", c.next_stage())
+        };
         eprintln!(
-            "resuming after stage {} from {} ({:.0} s of work before)",
-            c.next_stage(),
+            "resuming {at} from {} ({:.0} s of work before)",
             path.display(),
             c.elapsed_s
         );
         // Start the bar where the run goes on, so its estimate of the time left is the pace of
-        // this run, not the jump to the stages kept.
-        bar.set_position((c.next_stage() * 1000 / spec.loading.stage_count().max(1)) as u64);
+        // this run, not the jump to the work kept.
+        let stages = spec.loading.stage_count().max(1) as f64;
+        let budget = spec.solver.max_steps_per_stage.max(1) as f64;
+        let done = (c.next_stage() as f64 + steps as f64 / budget) / stages;
+        bar.set_position((done * 1000.0) as u64);
         bar.reset_eta();
     }
     let mut trace = trace

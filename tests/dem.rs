@@ -899,22 +899,56 @@ fn a_stage_runs_the_same_whatever_stages_come_after_it() {
     assert_eq!(a[..], b[..2]);
 }
 
-/// A run resumed from the checkpoint after any of its stages, taken through JSON as
-/// `claydem run --checkpoint` keeps it, ends with the uninterrupted run's result bit for bit:
-/// curve, indices, segment-steps and warnings. The stall window is short so that stages
-/// switch to the conservative rule, and the adaptive damping carries its coefficient across.
+/// A run of `spec` with every checkpoint it hands on, each taken through JSON as
+/// `claydem run --checkpoint` keeps it.
+fn run_keeping_checkpoints(spec: &JobSpec) -> (JobResult, Vec<dem::Checkpoint>) {
+    let mut saved = Vec::new();
+    let whole = dem::run_from(spec, &mut |_| {}, &AtomicBool::new(false), None, &mut |c| {
+        saved.push(serde_json::to_string(c).expect("a checkpoint serializes"))
+    })
+    .expect("run succeeds");
+    let saved = saved
+        .iter()
+        .map(|j| serde_json::from_str(j).expect("a checkpoint parses"))
+        .collect();
+    (whole, saved)
+}
+
+/// Resume `spec` from `c` and check that it ends as the uninterrupted run `whole`: curve,
+/// indices, segment-steps and warnings. Returns how many checkpoints the resumed run handed on.
+fn assert_resumes_as(spec: &JobSpec, c: &dem::Checkpoint, whole: &JobResult) -> usize {
+    let at = (c.next_stage(), c.in_stage.as_ref().map(|s| s.stage.steps));
+    let mut later = 0;
+    let cancel = AtomicBool::new(false);
+    let resumed = dem::run_from(spec, &mut |_| {}, &cancel, Some(c), &mut |_| later += 1)
+        .expect("the resumed run succeeds");
+    assert_eq!(
+        resumed.curve, whole.curve,
+        "resumed at (stage, step) {at:?}"
+    );
+    assert_eq!(
+        (
+            resumed.cc,
+            resumed.cs,
+            resumed.segment_steps,
+            &resumed.warnings
+        ),
+        (whole.cc, whole.cs, whole.segment_steps, &whole.warnings),
+        "resumed at (stage, step) {at:?}"
+    );
+    later
+}
+
+/// A run resumed from the checkpoint after any of its stages ends with the uninterrupted run's
+/// result bit for bit. The stall window is short so that stages switch to the conservative
+/// rule, and the adaptive damping carries its coefficient across.
 #[test]
 fn a_run_resumed_from_a_checkpoint_ends_as_the_uninterrupted_run() {
     let mut spec = small_random(3);
     spec.loading.stages_kpa = vec![10.0, 20.0, 100.0];
     spec.solver.stall_window_steps = 1000;
     spec.solver.threads = Some(1);
-    let cancel = AtomicBool::new(false);
-    let mut saved = Vec::new();
-    let whole = dem::run_from(&spec, &mut |_| {}, &cancel, None, &mut |c| {
-        saved.push(serde_json::to_string(c).expect("a checkpoint serializes"))
-    })
-    .expect("run succeeds");
+    let (whole, saved) = run_keeping_checkpoints(&spec);
     assert_eq!(
         saved.len(),
         3,
@@ -928,30 +962,71 @@ fn a_run_resumed_from_a_checkpoint_ends_as_the_uninterrupted_run() {
         "some stage switched rules: {:?}",
         whole.curve
     );
-    for (k, json) in saved.iter().enumerate() {
-        let c: dem::Checkpoint = serde_json::from_str(json).expect("a checkpoint parses");
-        assert_eq!(c.next_stage(), k + 1);
-        let mut later = 0;
-        let resumed = dem::run_from(&spec, &mut |_| {}, &cancel, Some(&c), &mut |_| later += 1)
-            .expect("the resumed run succeeds");
+    for (k, c) in saved.iter().enumerate() {
+        assert_eq!((c.next_stage(), c.in_stage.is_some()), (k + 1, false));
+        let later = assert_resumes_as(&spec, c, &whole);
         assert_eq!(later, 2 - k, "checkpoints after the resumed stages");
-        assert_eq!(resumed.curve, whole.curve, "resumed after stage {}", k + 1);
-        assert_eq!(
-            (
-                resumed.cc,
-                resumed.cs,
-                resumed.segment_steps,
-                &resumed.warnings
-            ),
-            (whole.cc, whole.cs, whole.segment_steps, &whole.warnings)
-        );
     }
     // A checkpoint resumes only its own spec.
-    let c: dem::Checkpoint = serde_json::from_str(&saved[0]).expect("parses");
     let other = small_random(4);
-    let err = dem::run_from(&other, &mut |_| {}, &cancel, Some(&c), &mut |_| {})
-        .expect_err("another spec's checkpoint is refused");
+    let err = dem::run_from(
+        &other,
+        &mut |_| {},
+        &AtomicBool::new(false),
+        Some(&saved[0]),
+        &mut |_| {},
+    )
+    .expect_err("another spec's checkpoint is refused");
     assert!(err.to_string().contains("another spec"), "{err}");
+}
+
+/// A long stage is kept every `MID_STAGE_EVERY` steps as it runs, and a run resumed from such a
+/// checkpoint ends as the uninterrupted run, bit for bit: the velocities, the flexible plates'
+/// mass matrices, the FIRE state, the hybrid rule's switch and the stage's own history all
+/// carry over. The tolerance is out of reach, so every stage runs its whole budget.
+#[test]
+fn a_run_resumed_in_the_middle_of_a_stage_ends_as_the_uninterrupted_run() {
+    let every = dem::oedometer::MID_STAGE_EVERY;
+    for scheme in [Scheme::Adaptive, Scheme::Fire] {
+        let mut spec = random_spec(0.5, 12, 2);
+        spec.loading.stages_kpa = vec![20.0, 100.0];
+        spec.loading.unloading_kpa = vec![];
+        spec.solver.max_steps_per_stage = every + 1000;
+        spec.solver.tolerance = 1e-9;
+        spec.solver.stall_window_steps = 1000;
+        spec.solver.scheme = scheme;
+        spec.solver.threads = Some(1);
+        let (whole, saved) = run_keeping_checkpoints(&spec);
+        let kinds: Vec<(usize, Option<u64>)> = saved
+            .iter()
+            .map(|c| (c.next_stage(), c.in_stage.as_ref().map(|s| s.stage.steps)))
+            .collect();
+        assert_eq!(
+            kinds,
+            [(0, Some(every)), (1, None), (1, Some(every))],
+            "{scheme:?}: in stage 1, after it, in stage 2"
+        );
+        assert!(
+            whole
+                .curve
+                .iter()
+                .all(|p| !p.converged && p.steps == every + 1000),
+            "{scheme:?}: {:?}",
+            whole.curve
+        );
+        if scheme == Scheme::Adaptive {
+            assert!(
+                whole.curve[0]
+                    .conservative_from_step
+                    .is_some_and(|s| s < every),
+                "the hybrid rule switched before the checkpoint: {:?}",
+                whole.curve[0]
+            );
+        }
+        for (c, later) in saved.iter().zip([2, 1, 0]) {
+            assert_eq!(assert_resumes_as(&spec, c, &whole), later, "{scheme:?}");
+        }
+    }
 }
 
 /// Hard cases: each stage ends converged or not converged with a reason; every number finite.

@@ -16,6 +16,7 @@ pub mod result;
 pub mod rng;
 pub mod sample;
 pub mod spec;
+pub mod stage;
 pub mod table;
 pub mod theory;
 pub mod vdw;
@@ -44,7 +45,8 @@ pub fn run(
 }
 
 /// [`run`] from a [`Checkpoint`] of a DEM run of the same spec (or from the start), handing
-/// `checkpoint` the state after each DEM stage but the last (see [`oedometer::run_from`]).
+/// `checkpoint` the state after each DEM stage but the last and every
+/// [`oedometer::MID_STAGE_EVERY`] steps within a stage (see [`oedometer::run_from`]).
 pub fn run_from(
     spec: &JobSpec,
     progress: &mut (dyn FnMut(&Progress) + Send),

@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{Checkpoint, InStage};
 use super::dynamics::{Bodies, Cell, ForceField, Forces, Integrator, Interactions};
 use super::geometry::segment::V2;
 use super::mineral::MineralKind;
@@ -13,10 +13,15 @@ use super::pairs::{self, Materials, PairTables};
 use super::result::{IndexFit, JobResult, ParticleCounts, Progress, RunError, StagePoint};
 use super::sample::{self, Sample};
 use super::spec::{Fabric, JobSpec, Model, StripRule};
+use super::stage::{StageState, StallWatch};
 use super::theory;
 
 /// Steps between equilibrium checks (and the shortest stall window, `solver.stall_window_steps`).
 pub const CHECK_EVERY: u64 = 50;
+/// Steps between the checkpoints a stage hands on while it runs (a multiple of
+/// [`CHECK_EVERY`]): the reference scene's stages take 50 000 steps of 20–70 ms each on this
+/// 2-core machine, so a run that is killed loses at most a few minutes of work, not hours.
+pub const MID_STAGE_EVERY: u64 = 5000;
 /// Length of the conservative strip rule's ramps of ψ at plate ends and joints, in strips
 /// (`dynamics::fringe`): two strips, so that the sideways cover force of a face end fades
 /// over about half a Debye length (strips are at most 0.25/κ long).
@@ -47,34 +52,6 @@ fn contact_stiffness(stress: f64, l_max: f64, overlap_ratio: f64, t_min: f64) ->
 /// Largest opening of a joint of a flexible plate under the whole plate's load at the stage
 /// stress, as a fraction of the segment length.
 const JOINT_TOL: f64 = 0.01;
-
-/// Watches a stage's unbalanced ratio for a stall: no halving of the best ratio over `window`
-/// steps (`solver.stall_window_steps`).
-struct StallWatch {
-    best: f64,
-    since: u64,
-    window: u64,
-}
-
-impl StallWatch {
-    fn new(window: u64) -> Self {
-        Self {
-            best: f64::INFINITY,
-            since: 0,
-            window,
-        }
-    }
-
-    /// Take the ratio at step `step`; whether the stage has stalled.
-    fn stalled(&mut self, ratio: f64, step: u64) -> bool {
-        if ratio < 0.5 * self.best {
-            self.best = ratio;
-            self.since = step;
-            return false;
-        }
-        step - self.since >= self.window
-    }
-}
 
 /// Net sideways travel of a plate over a stage, in cell widths, past which a stage that did not
 /// converge names it as a reason. No plate needs to cross the cell to reach a quasi-static
@@ -230,6 +207,7 @@ impl Scene {
         spec_hash: String,
         (curve, warnings, segment_steps): (&[StagePoint], &[String], u64),
         elapsed_s: f64,
+        in_stage: Option<InStage>,
     ) -> Checkpoint {
         Checkpoint {
             spec_hash,
@@ -243,7 +221,43 @@ impl Scene {
             contact_boost: self.contact_boost,
             integrator: self.integrator.memory(),
             list: self.inter.snapshot(),
+            in_stage,
         }
+    }
+
+    /// The motion and stiffness of the moment with the state of the stage in progress, for a
+    /// checkpoint taken in its middle.
+    fn in_stage(&self, stage: &StageState) -> InStage {
+        InStage {
+            stage: stage.clone(),
+            vel: self.bodies.vel.iter().map(|v| [v.x, v.y]).collect(),
+            omega: self.bodies.omega.clone(),
+            top_vel: self.cell.top_vel,
+            k_n: self.ff.k_n,
+            k_s: self.ff.k_s,
+            conservative: self.ff.conservative,
+            motion: self.integrator.motion(),
+        }
+    }
+
+    /// Take up the motion and stiffness of a stage in progress (after [`Scene::set_stage`] and
+    /// the integrator's reset at its start) and return its state.
+    fn resume_stage(&mut self, s: &InStage) -> Result<StageState, RunError> {
+        let n = self.bodies.len();
+        if !self.integrator.restore_motion(&s.motion, n, &self.bonds) {
+            return Err(RunError::Failed(
+                "checkpoint: its flexible plates do not fit the sample".into(),
+            ));
+        }
+        for (i, v) in s.vel.iter().enumerate() {
+            self.bodies.vel[i] = V2::new(v[0], v[1]);
+        }
+        self.bodies.omega.clone_from(&s.omega);
+        self.cell.top_vel = s.top_vel;
+        self.ff.k_n = s.k_n;
+        self.ff.k_s = s.k_s;
+        self.ff.conservative = s.conservative;
+        Ok(s.stage.clone())
     }
 
     /// Take up the state of checkpoint `c` of the spec of hash `spec_hash` (`stages` stages).
@@ -410,7 +424,8 @@ fn index_warnings(name: &str, fit: Option<&IndexFit>) -> Vec<String> {
 }
 
 /// Run the DEM oedometer test from `resume` (a [`Checkpoint`] of the same spec) or from its
-/// start, handing `checkpoint` the state after every stage but the last. The result is the
+/// start, handing `checkpoint` the state after every stage but the last and every
+/// [`MID_STAGE_EVERY`] steps within a stage (a resumed run goes on from either). The result is the
 /// uninterrupted run's, bit for bit, but for the wall time (the stages' before the checkpoint
 /// and this run's).
 pub fn run_from(
@@ -440,7 +455,7 @@ pub fn run_from(
         None => 0,
     };
     // The sample's warnings, once: a resumed run has them from its checkpoint.
-    if first == 0 {
+    if resume.is_none() {
         warnings.extend(count_warnings(&counts));
         warnings.extend(size_warning(spec));
     }
@@ -456,23 +471,23 @@ pub fn run_from(
         // the bound are caught at equilibrium by `stiffen_contacts`.
         scene.set_stage(stress);
         scene.integrator.reset(&mut scene.bodies, &mut scene.cell);
-        let mut e_hist: Vec<f64> = Vec::new();
-        let mut steps = 0u64;
-        let mut ratio = f64::INFINITY;
-        let mut stress_err = f64::INFINITY;
-        let mut de = f64::INFINITY;
+        let mut st = match resume.and_then(|c| c.in_stage.as_ref()) {
+            Some(s) if si == first => scene.resume_stage(s)?,
+            _ => {
+                scene.ff.conservative = spec.solver.strip_rule == StripRule::Conservative;
+                StageState::start(
+                    scene.bodies.pos.iter().map(|p| p.x).collect(),
+                    (spec.solver.strip_rule == StripRule::Hybrid)
+                        .then(|| StallWatch::new(spec.solver.stall_window_steps)),
+                )
+            }
+        };
         let mut converged = false;
-        let mut max_overlap: f64 = 0.0;
-        let x_start: Vec<f64> = scene.bodies.pos.iter().map(|p| p.x).collect();
-        scene.ff.conservative = spec.solver.strip_rule == StripRule::Conservative;
-        let mut watch = (spec.solver.strip_rule == StripRule::Hybrid)
-            .then(|| StallWatch::new(spec.solver.stall_window_steps));
-        let mut conservative_from = None;
-        let mut stiffened_at = None;
-        while steps < budget {
+        while st.steps < budget {
             scene.step(Some(stress));
-            steps += 1;
-            max_overlap = max_overlap.max(scene.forces.max_overlap_ratio);
+            st.steps += 1;
+            let steps = st.steps;
+            st.max_overlap = st.max_overlap.max(scene.forces.max_overlap_ratio);
             // Every step: one relaxed load beside a force evaluation costs nothing, and one step
             // of 8000 segments is already 72 ms of work on one thread (`claydem bench`), near
             // the 100 ms within which a cancel must take effect.
@@ -480,33 +495,37 @@ pub fn run_from(
                 return Err(RunError::Cancelled);
             }
             if steps.is_multiple_of(CHECK_EVERY) {
-                ratio = scene.unbalanced_ratio(stress);
-                stress_err = (scene.forces.top_force / scene.cell.width - stress).abs() / stress;
+                st.ratio = scene.unbalanced_ratio(stress);
+                st.stress_err = (scene.forces.top_force / scene.cell.width - stress).abs() / stress;
                 let e = scene.void_ratio();
-                if !e.is_finite() || !ratio.is_finite() {
+                if !e.is_finite() || !st.ratio.is_finite() {
                     return Err(RunError::Failed(format!(
                         "stage {} ({stress_kpa} kPa): the integration became unstable",
                         si + 1
                     )));
                 }
-                e_hist.push(e);
-                if watch.as_mut().is_some_and(|w| w.stalled(ratio, steps)) {
+                st.e_hist.push(e);
+                if st
+                    .watch
+                    .as_mut()
+                    .is_some_and(|w| w.stalled(st.ratio, steps))
+                {
                     scene.ff.conservative = true;
-                    conservative_from = Some(steps);
-                    watch = None;
+                    st.conservative_from = Some(steps);
+                    st.watch = None;
                 }
                 let back = (E_WINDOW / CHECK_EVERY) as usize;
-                de = if e_hist.len() > back {
-                    (e - e_hist[e_hist.len() - 1 - back]).abs()
-                } else {
-                    f64::INFINITY
-                };
-                if ratio < tol && stress_err < STRESS_TOL && de < E_WINDOW_TOL {
+                let h = &st.e_hist;
+                st.de = (h.len() > back).then(|| (e - h[h.len() - 1 - back]).abs());
+                if st.ratio < tol
+                    && st.stress_err < STRESS_TOL
+                    && st.de.is_some_and(|de| de < E_WINDOW_TOL)
+                {
                     // At equilibrium the contact forces are the ones the stage really carries:
                     // if one of them overlaps past the bound, stiffen and relax again.
                     if scene.stiffen_contacts(scene.forces.max_overlap_ratio) {
-                        e_hist.clear();
-                        stiffened_at = Some(steps);
+                        st.e_hist.clear();
+                        st.stiffened_at = Some(steps);
                         continue;
                     }
                     converged = true;
@@ -519,12 +538,33 @@ pub fn run_from(
                         stages: stages.len(),
                         step: steps,
                         void_ratio: e,
-                        unbalanced_ratio: ratio,
+                        unbalanced_ratio: st.ratio,
                         fraction: frac.min(1.0),
                     });
                 }
+                // A long stage is kept as it goes, so that losing the run loses at most the
+                // last MID_STAGE_EVERY steps of it.
+                if steps.is_multiple_of(MID_STAGE_EVERY) && steps < budget && st.is_finite() {
+                    checkpoint(&scene.checkpoint(
+                        spec_hash.clone(),
+                        (&curve, &warnings, segment_steps),
+                        elapsed_before + start.elapsed().as_secs_f64(),
+                        Some(scene.in_stage(&st)),
+                    ));
+                }
             }
         }
+        let StageState {
+            steps,
+            ratio,
+            stress_err,
+            de,
+            max_overlap,
+            x_start,
+            conservative_from,
+            stiffened_at,
+            ..
+        } = st;
         segment_steps += steps * nbodies;
         let e = scene.void_ratio();
         let reason = (!converged).then(|| {
@@ -537,11 +577,11 @@ pub fn run_from(
             }
             // The change of e is measured over the last E_WINDOW steps; a stage too short for
             // that window since its start or since its contacts were stiffened has no measure.
-            if de.is_finite() && de >= E_WINDOW_TOL {
+            if let Some(de) = de.filter(|&de| de >= E_WINDOW_TOL) {
                 why.push(format!(
                     "void ratio still changing ({de:.2e} per {E_WINDOW} steps)"
                 ));
-            } else if !de.is_finite() {
+            } else if de.is_none() {
                 why.push(match stiffened_at {
                     Some(s) => format!(
                         "contacts stiffened at step {s}, too late to measure the change of e over {E_WINDOW} steps"
@@ -593,6 +633,7 @@ pub fn run_from(
                 spec_hash.clone(),
                 (&curve, &warnings, segment_steps),
                 elapsed_before + start.elapsed().as_secs_f64(),
+                None,
             ));
         }
     }
@@ -614,25 +655,6 @@ pub fn run_from(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_stall_is_a_best_ratio_not_halved_over_the_window() {
-        const WINDOW: u64 = 5000;
-        let mut w = StallWatch::new(WINDOW);
-        // Halving every 500 steps never stalls, however long it goes on.
-        let mut r = 1.0;
-        for k in 1..=20 {
-            r *= 0.45;
-            assert!(!w.stalled(r, 500 * k));
-        }
-        // Then a ratio that falls, but by less than half, stalls WINDOW steps after the last
-        // halving and not before.
-        let last = 500 * 20;
-        for k in 1..=WINDOW / 50 {
-            let stalled = w.stalled(r * (1.0 - 1e-3 * k as f64), last + 50 * k);
-            assert_eq!(stalled, 50 * k >= WINDOW, "step {}", last + 50 * k);
-        }
-    }
 
     #[test]
     fn lateral_travel_is_the_largest_net_shift_in_cell_widths() {

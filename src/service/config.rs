@@ -9,7 +9,8 @@ use std::sync::Arc;
 use crate::dem::{self, Checkpoint, JobResult, JobSpec, Progress, RunError};
 
 /// The function that computes one job: [`dem::run_from`] in production, from the job's last
-/// checkpoint if it has one and handing on a checkpoint after each stage; tests may substitute
+/// checkpoint if it has one and handing on a checkpoint after each stage and every few thousand
+/// steps within one; tests may substitute
 /// a slower or failing one to exercise the queue deterministically.
 pub type Runner = Arc<
     dyn Fn(

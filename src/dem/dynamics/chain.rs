@@ -64,6 +64,15 @@ impl BlockTri {
             .resize(self.diag.len().saturating_sub(1), M3::zeros());
     }
 
+    /// The matrix of the given diagonal and upper blocks, not yet factorised.
+    pub fn from_blocks(diag: impl Iterator<Item = M3>, off: impl Iterator<Item = M3>) -> Self {
+        Self {
+            diag: diag.collect(),
+            off: off.collect(),
+            ..Self::default()
+        }
+    }
+
     /// Number of segments.
     pub fn len(&self) -> usize {
         self.diag.len()

@@ -80,6 +80,22 @@ pub struct Memory {
     pub damping: f64,
 }
 
+/// What [`Integrator::motion`] carries across a checkpoint taken in the middle of a stage, beside
+/// its [`Memory`]: the FIRE state (time step, mixing factor, steps of positive power) and the
+/// mass matrix of each flexible plate from the last step (its diagonal and upper blocks,
+/// column-major), which the next step uses to keep the plate's momentum. The velocities are
+/// the bodies'.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Motion {
+    pub fire_dt: f64,
+    pub fire_a: f64,
+    pub fire_pos: u32,
+    pub chain_mass: Vec<(Blocks, Blocks)>,
+}
+
+/// 3×3 blocks of a flexible plate's mass matrix, each column-major.
+pub type Blocks = Vec<[f64; 9]>;
+
 /// Fraction of a body's smallest surface gap it may move in one step: one half, the most at which
 /// two bodies moving towards each other still cannot pass through each other in one step.
 const GAP_CAP: f64 = 0.5;
@@ -234,6 +250,42 @@ impl Integrator {
         self.kr.clone_from(&m.kr);
         self.ktop = m.ktop;
         self.damping.resume(m.damping);
+        true
+    }
+
+    /// What the integrator carries within a stage, beside its [`Memory`] (see [`Motion`]).
+    pub fn motion(&self) -> Motion {
+        let blocks = |m: &[M3]| m.iter().map(|b| b.as_slice().try_into().unwrap()).collect();
+        Motion {
+            fire_dt: self.fire_dt,
+            fire_a: self.fire_a,
+            fire_pos: self.fire_pos,
+            chain_mass: self
+                .chain_mass
+                .iter()
+                .map(|m| (blocks(&m.diag), blocks(&m.off)))
+                .collect(),
+        }
+    }
+
+    /// Take up a [`Motion`] of `n` bodies joined by `bonds`; false (and the FIRE state
+    /// unchanged) if its flexible plates are not theirs.
+    pub fn restore_motion(&mut self, m: &Motion, n: usize, bonds: &[Bond]) -> bool {
+        self.find_chains(n, bonds);
+        let fits = m.chain_mass.len() == self.chains.len()
+            && m.chain_mass.iter().zip(&self.chains).all(|((d, o), c)| {
+                d.is_empty() && o.is_empty() || d.len() == c.1 && o.len() + 1 == c.1
+            });
+        if !fits {
+            return false;
+        }
+        let block = |b: &[f64; 9]| M3::from_column_slice(b);
+        for (mass, (d, o)) in self.chain_mass.iter_mut().zip(&m.chain_mass) {
+            *mass = BlockTri::from_blocks(d.iter().map(block), o.iter().map(block));
+        }
+        self.fire_dt = m.fire_dt;
+        self.fire_a = m.fire_a;
+        self.fire_pos = m.fire_pos;
         true
     }
 
