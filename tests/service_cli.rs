@@ -674,6 +674,50 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     assert!(err.contains("run.ckpt: not a claydem checkpoint"), "{err}");
 }
 
+/// `claydem run --checkpoint` in the middle of a stage: a run killed after the checkpoint at
+/// step 5000 of its only stage says where it goes on from and prints the uninterrupted run's
+/// result.
+#[test]
+fn a_run_killed_in_a_stage_resumes_from_the_middle_of_it() {
+    let (dir, spec) = spec_file(
+        r#"{"model": "dem", "mixture": {"montmorillonite_fraction": 0.5},
+            "sample": {"particles": 12, "seed": 2},
+            "loading": {"stages_kpa": [20], "unloading_kpa": []},
+            "solver": {"threads": 1, "max_steps_per_stage": 6000, "tolerance": 1e-9}}"#,
+    );
+    let spec_arg = spec.to_str().unwrap();
+    let whole = claydem(&["run", "--quiet", spec_arg]);
+    succeeded(&whole);
+    let ckpt = dir.path().join("run.ckpt");
+    let ckpt_arg = ckpt.to_str().unwrap();
+    let mut child = Command::new(BIN)
+        .args(["run", "--quiet", "--checkpoint", ckpt_arg, spec_arg])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    while !ckpt.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let resumed = claydem(&["run", "--quiet", "--checkpoint", ckpt_arg, spec_arg]);
+    succeeded(&resumed);
+    let said = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        said.contains("resuming at step 5000 of stage 1 from "),
+        "{said}"
+    );
+    let json = |o: &std::process::Output| -> serde_json::Value {
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (json(&whole), json(&resumed));
+    for key in ["curve", "cc", "cs", "segment_steps", "warnings"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    assert_eq!(a["curve"][0]["steps"], 6000, "the stage ran its budget");
+}
+
 /// `claydem bench --speed-error` end to end on a toy scale: it runs every rung and the extra
 /// seeds, and writes the report (a table row per rung, the reference's budget named) and its
 /// SVG plot beside it.
