@@ -605,6 +605,23 @@ fn a_killed_runs_trace_holds_whole_lines() {
     }
 }
 
+/// Start `claydem run --checkpoint ckpt spec` and kill it as soon as it has kept a checkpoint.
+fn kill_at_first_checkpoint(ckpt: &std::path::Path, spec: &std::path::Path) {
+    let mut child = Command::new(BIN)
+        .args(["run", "--quiet", "--checkpoint"])
+        .arg(ckpt)
+        .arg(spec)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    while !ckpt.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
 /// `claydem run --checkpoint`: a run killed after its first stage and started again with the
 /// same checkpoint file prints the uninterrupted run's curve and indices, and removes the file;
 /// a file that is not a checkpoint is refused by name.
@@ -620,19 +637,7 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     let whole = claydem(&["run", "--quiet", spec_arg]);
     succeeded(&whole);
     let ckpt = dir.path().join("run.ckpt");
-    let mut child = Command::new(BIN)
-        .args(["run", "--quiet", "--checkpoint"])
-        .arg(&ckpt)
-        .arg(&spec)
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    while !ckpt.exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    kill_at_first_checkpoint(&ckpt, &spec);
     let done: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&ckpt).unwrap()).expect("a whole checkpoint");
     let stages_done = done["curve"].as_array().unwrap().len();
@@ -690,17 +695,7 @@ fn a_run_killed_in_a_stage_resumes_from_the_middle_of_it() {
     succeeded(&whole);
     let ckpt = dir.path().join("run.ckpt");
     let ckpt_arg = ckpt.to_str().unwrap();
-    let mut child = Command::new(BIN)
-        .args(["run", "--quiet", "--checkpoint", ckpt_arg, spec_arg])
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    while !ckpt.exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    kill_at_first_checkpoint(&ckpt, &spec);
     let resumed = claydem(&["run", "--quiet", "--checkpoint", ckpt_arg, spec_arg]);
     succeeded(&resumed);
     let said = String::from_utf8_lossy(&resumed.stderr);
