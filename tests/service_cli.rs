@@ -371,9 +371,27 @@ fn checkpoint_stage(db: &std::path::Path, id: &str) -> Option<i64> {
     .ok()
 }
 
+/// Where job `id`'s checkpoint in the database stands: stages done and steps into the next.
+fn checkpoint_at(db: &std::path::Path, id: &str) -> Option<(u64, u64)> {
+    let conn = rusqlite::Connection::open(db).unwrap();
+    let data: String = conn
+        .query_row(
+            "SELECT data FROM checkpoints WHERE job_id = ?1",
+            [id],
+            |r| r.get(0),
+        )
+        .ok()?;
+    let c: claydem::dem::Checkpoint = serde_json::from_str(&data).expect("a whole checkpoint");
+    Some((
+        c.next_stage() as u64,
+        c.in_stage.map_or(0, |s| s.stage.steps),
+    ))
+}
+
 /// SIGKILL mid-DEM-job, once it has kept a checkpoint, then a restart on the same database: the
-/// DEM job is never lost and resumes from its last finished stage (no progress below it is
-/// reported again) to the uninterrupted run's result bit for bit, which drops the checkpoint;
+/// DEM job is never lost and resumes from its last checkpoint, after a stage or within one (no
+/// progress below it is reported again), to the uninterrupted run's result bit for bit, which
+/// drops the checkpoint;
 /// the theory job that had finished is untouched; the database passes SQLite's integrity check
 /// right after the kill and after the restarted server stops.
 #[tokio::test]
@@ -401,20 +419,25 @@ async fn a_dem_job_running_when_the_server_is_killed_resumes_after_a_restart() {
     spec["solver"] = serde_json::json!({ "max_steps_per_stage": 10000 });
     let id = submit(&client, &url, &spec).await;
     let deadline = Instant::now() + Duration::from_secs(60);
-    let kept = loop {
-        if let Some(stage) = checkpoint_stage(&db, &id) {
-            break stage;
+    loop {
+        if checkpoint_stage(&db, &id).is_some() {
+            break;
         }
         let j = job_json(&client, &url, &id).await;
         assert!(j["status"] == "queued" || j["status"] == "running", "{j}");
         assert!(Instant::now() < deadline, "no checkpoint: {j}");
         tokio::time::sleep(Duration::from_millis(5)).await;
-    };
+    }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     assert_eq!(integrity(&db), "ok", "after the kill");
-    let kept = checkpoint_stage(&db, &id).unwrap_or(kept);
-    assert!((1..5).contains(&kept), "{kept}");
+    let (stages_kept, steps_kept) = checkpoint_at(&db, &id).expect("the checkpoint stays");
+    assert!((0..5).contains(&stages_kept), "{stages_kept}");
+    assert!(
+        stages_kept > 0 || steps_kept > 0,
+        "{stages_kept} {steps_kept}"
+    );
+    let kept = (stages_kept as f64 + steps_kept as f64 / 10000.0) / 5.0;
 
     let (mut child, url) = spawn(&args, &[]);
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -445,8 +468,8 @@ async fn a_dem_job_running_when_the_server_is_killed_resumes_after_a_restart() {
     );
     assert_eq!(done["attempts"], 2);
     assert!(
-        least >= kept as f64 / 5.0 - 1e-9,
-        "progress {least} reported again below the {kept} stages kept"
+        least >= kept - 1e-9,
+        "progress {least} reported again below the {stages_kept} stages and {steps_kept} steps kept"
     );
     assert_eq!(
         checkpoint_stage(&db, &id),
